@@ -1,0 +1,1 @@
+../usv_guidance/data/default.yaml
