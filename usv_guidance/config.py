@@ -14,6 +14,7 @@ Supported metadata keys: ``min``, ``max``, ``min_exclusive`` (bool, applies to `
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 import types
 import typing
@@ -215,11 +216,18 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
 # ---------------------------------------------------------------------- the whole config
 def _section_types() -> dict[str, type]:
     """The top-level sections and the dataclass each one loads into (imported lazily)."""
-    from .planner import PlannerConfig
-    from .service import ServiceConfig
-    from .sim.config import SimConfig
+    out: dict[str, type] = {}
+    for name, (module, attr) in _SECTIONS.items():
+        out[name] = getattr(importlib.import_module(module, __package__), attr)
+    return out
 
-    return {"planner": PlannerConfig, "service": ServiceConfig, "sim": SimConfig}
+
+# section -> (module, dataclass). Each module owns its section's schema and defaults.
+_SECTIONS = {
+    "planner": (".planner", "PlannerConfig"),
+    "service": (".service", "ServiceConfig"),
+    "sim": (".sim.config", "SimConfig"),
+}
 
 
 @dataclasses.dataclass(frozen=True)
