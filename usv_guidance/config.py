@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
+import reprlib
 import types
 import typing
 from collections.abc import Mapping
@@ -63,17 +64,57 @@ def load_yaml(path: str | Path, *, expect_mapping: bool = True) -> Any:
     except UnicodeDecodeError:
         raise ConfigError(src, "", "not UTF-8 text, expected YAML") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
         problem = getattr(exc, "problem", None) or "syntax error"
-        raise ConfigError(src, "", f"YAML syntax error at {where}: {problem}") from None
+        # A constructor error is well-formed YAML that is not plain data (a python/* tag, a
+        # duplicate key); anything else is a syntax error.
+        constructor = isinstance(exc, yaml.constructor.ConstructorError)
+        what = "YAML error" if constructor else "YAML syntax error"
+        raise ConfigError(src, "", f"{what} at {where}: {problem}") from None
     if data is None:
         raise ConfigError(src, "", "empty file")
     if expect_mapping and not isinstance(data, Mapping):
         raise ConfigError(src, "", f"expected a mapping at the top level, got {_kind(data)}")
     return data
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys: plain YAML keeps the last one silently."""
+
+
+def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue  # "<<: *anchor" keys may be overridden on purpose
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            duplicate = key in seen
+        except TypeError:
+            continue  # an unhashable key: the base constructor reports it
+        if duplicate:
+            raise yaml.constructor.ConstructorError(
+                "while constructing a mapping", node.start_mark,
+                f"duplicate key {_show(key)}", key_node.start_mark,
+            )
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+# Values quoted in error messages are cut short: a file may hold an alias bomb (a few lines of
+# YAML anchors that expand to millions of items) or a huge string, and a message is one line.
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring, _REPR.maxother = 2, 4, 4, 60, 60
+
+
+def _show(value: Any) -> str:
+    """A short one-line repr of a value from a file, safe for any size."""
+    return _REPR.repr(value)
 
 
 def _kind(value: Any) -> str:
@@ -84,8 +125,8 @@ def _kind(value: Any) -> str:
     if isinstance(value, list):
         return "a list"
     if isinstance(value, str):
-        return f"string {value!r}"
-    return repr(value)
+        return f"string {_show(value)}"
+    return _show(value)
 
 
 def from_mapping(cls: type[T], data: Any, *, source: str, key: str = "") -> T:
@@ -155,7 +196,8 @@ def _convert(tp: Any, value: Any, meta: Mapping[str, Any], source: str, key: str
         if not isinstance(value, str):
             raise ConfigError(source, key, f"expected a string, got {_kind(value)}")
         if "choices" in meta and value not in meta["choices"]:
-            raise ConfigError(source, key, f"expected one of {list(meta['choices'])}, got {value!r}")
+            choices = list(meta["choices"])
+            raise ConfigError(source, key, f"expected one of {choices}, got {_show(value)}")
         return value
     raise TypeError(f"unsupported config type {tp!r} at {key}")  # a bug in a dataclass
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import load_yaml
+from .config import _show, load_yaml, replace_nested
 from .errors import ConfigError
 from .obstacles import Obstacles
 
@@ -92,20 +92,37 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
             raise ConfigError(source, str(key), f"unknown key (known: {', '.join(sorted(_TOP_KEYS))})")
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
-        raise ConfigError(source, "name", f"expected a non-empty string, got {name!r}")
+        raise ConfigError(source, "name", f"expected a non-empty string, got {_show(name)}")
     if "start" not in data:
         raise ConfigError(source, "start", "missing (expected [north, east] in metres)")
     start = _point(data["start"], source, "start")
     goals = _goals(data, source)
     obstacles = _obstacles(data.get("obstacles", []), source)
     origin = _origin(data["origin"], source) if data.get("origin") is not None else None
-    overrides = data.get("planner") or {}
-    if not isinstance(overrides, Mapping):
-        raise ConfigError(source, "planner", "expected a mapping of planner overrides")
+    overrides = _planner_overrides(data.get("planner"), source)
     _check_free(obstacles, start, source, "start")
     for i, g in enumerate(goals):
         _check_free(obstacles, g, source, "goal" if "goal" in data else f"goals[{i}]")
     return Scenario(name, start, goals, obstacles, origin, dict(overrides), source)
+
+
+def _planner_overrides(value: Any, source: str) -> Mapping[str, Any]:
+    """Check the ``planner:`` overrides against the planner's schema now, at load time.
+
+    They are applied later over the config's planner section; checking them here against the
+    defaults means a typo or a bad value is refused before any command starts work.
+    """
+    overrides = value or {}
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(source, "planner", "expected a mapping of planner overrides")
+    try:  # the planner schema is imported lazily, as config.py does
+        from .planner import PlannerConfig
+    except ModuleNotFoundError as exc:  # pragma: no cover - only while the planner is unbuilt
+        if exc.name != f"{__package__}.planner":
+            raise
+        return overrides
+    replace_nested(PlannerConfig(), overrides, source=source, key="planner")
+    return overrides
 
 
 def _goals(data: Mapping[str, Any], source: str) -> np.ndarray:
@@ -123,7 +140,7 @@ def _goals(data: Mapping[str, Any], source: str) -> np.ndarray:
 
 def _number(value: Any, source: str, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(source, key, f"expected a number, got {value!r}")
+        raise ConfigError(source, key, f"expected a number, got {_show(value)}")
     if not math.isfinite(value):
         raise ConfigError(source, key, f"expected a finite number, got {value}")
     return float(value)
@@ -131,7 +148,7 @@ def _number(value: Any, source: str, key: str) -> float:
 
 def _point(value: Any, source: str, key: str) -> np.ndarray:
     if not isinstance(value, Sequence) or isinstance(value, str):
-        raise ConfigError(source, key, f"expected [north, east] in metres, got {value!r}")
+        raise ConfigError(source, key, f"expected [north, east] in metres, got {_show(value)}")
     if len(value) != 2:
         raise ConfigError(source, key, f"expected 2 coordinates [north, east], got {len(value)}")
     p = np.array([_number(v, source, f"{key}[{i}]") for i, v in enumerate(value)])

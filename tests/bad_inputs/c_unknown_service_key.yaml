@@ -1,0 +1,2 @@
+service:
+  no_such_service_key: 1

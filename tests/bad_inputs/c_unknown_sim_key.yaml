@@ -1,0 +1,2 @@
+sim:
+  no_such_sim_key: 1

@@ -1,0 +1,2 @@
+planner: {a: 1
+service: {}

@@ -1,0 +1,2 @@
+start: [0, 0]
+goals: {first: [50, 0], second: [100, 100]}

@@ -1,0 +1,2 @@
+start: [true, 0]
+goal: [100, 100]

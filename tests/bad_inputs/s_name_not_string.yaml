@@ -1,0 +1,3 @@
+name: [u, trap]
+start: [0, 0]
+goal: [100, 100]

@@ -1,0 +1,3 @@
+start: [0, 0]
+goal: [100, 100]
+planner: [fast]

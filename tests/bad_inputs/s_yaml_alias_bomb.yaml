@@ -1,0 +1,15 @@
+# an alias bomb (billion laughs): cheap to parse, fatal to anything that prints or copies it
+start: [0, 0]
+goal: [100, 100]
+obstacles:
+  - center: [50, 50]
+    radius:
+      - &l0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]
+      - &l1 [*l0, *l0, *l0, *l0, *l0, *l0, *l0, *l0, *l0]
+      - &l2 [*l1, *l1, *l1, *l1, *l1, *l1, *l1, *l1, *l1]
+      - &l3 [*l2, *l2, *l2, *l2, *l2, *l2, *l2, *l2, *l2]
+      - &l4 [*l3, *l3, *l3, *l3, *l3, *l3, *l3, *l3, *l3]
+      - &l5 [*l4, *l4, *l4, *l4, *l4, *l4, *l4, *l4, *l4]
+      - &l6 [*l5, *l5, *l5, *l5, *l5, *l5, *l5, *l5, *l5]
+      - &l7 [*l6, *l6, *l6, *l6, *l6, *l6, *l6, *l6, *l6]
+      - &l8 [*l7, *l7, *l7, *l7, *l7, *l7, *l7, *l7, *l7]
