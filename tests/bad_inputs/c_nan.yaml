@@ -1,0 +1,2 @@
+planner:
+  apf: {rho0_m: .nan}

@@ -1,0 +1,2 @@
+planner:
+  trap: {severe_enclosure: 1.5}

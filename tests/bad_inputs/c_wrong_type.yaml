@@ -1,0 +1,2 @@
+planner:
+  step_m: "5 m"
