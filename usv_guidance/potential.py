@@ -1,0 +1,161 @@
+"""Artificial potential fields: the traditional APF and the paper's improved repulsion.
+
+Sun et al., "Path planning for unmanned surface vehicles based on improved artificial potential
+field method", Ship Science and Technology 48(4), 2026. Implements Eq. (1)-(7) (traditional APF)
+and Eq. (8)-(11) (repulsion scaled by the squared goal distance, so a goal inside an obstacle's
+repulsion range stays reachable).
+
+Obstacles have size: rho_o is the signed distance to the obstacle's boundary and the repulsion
+acts along the outward normal at the nearest boundary point (``Obstacles.nearest``); a circle of
+radius 0 is exactly the paper's point obstacle. Every function takes query points of shape
+``(..., 2)`` ([north, east], metres) and all K obstacles at once, with no Python loop over
+either. Inputs are never mutated; float64 throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .obstacles import Obstacles
+
+__all__ = [
+    "ApfParams",
+    "attractive_potential",
+    "attractive_force",
+    "repulsive_potential",
+    "repulsive_force",
+    "total_potential",
+    "total_force",
+    "field_at",
+]
+
+_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class ApfParams:
+    """Gains and ranges of the potential field (the ``planner.apf`` config section)."""
+
+    k_att: float = field(default=1.0, metadata={"min": 0.0, "min_exclusive": True,
+                                                "help": "attraction gain K_att, 1/s"})
+    k_rep: float = field(default=6.0, metadata={"min": 0.0,
+                                                "help": "improved repulsion gain K_rep (Eq. 8)"})
+    k_rep_traditional: float = field(
+        default=4.0e6, metadata={"min": 0.0, "help": "traditional repulsion gain K_rep (Eq. 3)"}
+    )
+    rho0_m: float = field(default=60.0, metadata={"min": 0.0, "min_exclusive": True,
+                                                  "help": "repulsion range rho0, m"})
+    min_distance_m: float = field(
+        default=0.5, metadata={"min": 0.0, "min_exclusive": True,
+                               "help": "rho_o is clamped to this, m, so forces stay finite"}
+    )
+
+
+# ---------------------------------------------------------------------- public entry points
+def attractive_potential(points: np.ndarray, goal: np.ndarray, k_att: float) -> np.ndarray:
+    """Eq. (1): U_att = 1/2 K_att rho_g^2.  points (..., 2), goal (2,) -> (...,)."""
+    diff = np.asarray(goal, dtype=float) - np.asarray(points, dtype=float)
+    return 0.5 * k_att * (diff * diff).sum(-1)
+
+
+def attractive_force(points: np.ndarray, goal: np.ndarray, k_att: float) -> np.ndarray:
+    """Eq. (2): F_att = K_att (q_g - q).  points (..., 2), goal (2,) -> (..., 2)."""
+    return k_att * (np.asarray(goal, dtype=float) - np.asarray(points, dtype=float))
+
+
+def repulsive_potential(
+    points: np.ndarray, goal: np.ndarray, obstacles: Obstacles, params: ApfParams, *,
+    improved: bool,
+) -> np.ndarray:
+    """Eq. (3) (traditional) or Eq. (8) (improved), summed over obstacles.  -> (...,)."""
+    return field_at(points, goal, obstacles, params, improved=improved, attraction=False)[0]
+
+
+def repulsive_force(
+    points: np.ndarray, goal: np.ndarray, obstacles: Obstacles, params: ApfParams, *,
+    improved: bool,
+) -> np.ndarray:
+    """Eq. (4) (traditional) or Eq. (9)-(11) (improved), summed over obstacles.  -> (..., 2)."""
+    return field_at(points, goal, obstacles, params, improved=improved, attraction=False)[1]
+
+
+def total_potential(
+    points: np.ndarray, goal: np.ndarray, obstacles: Obstacles, params: ApfParams, *,
+    improved: bool,
+) -> np.ndarray:
+    """Eq. (5): U = U_att + sum of U_rep.  points (..., 2) -> (...,)."""
+    return field_at(points, goal, obstacles, params, improved=improved)[0]
+
+
+def total_force(
+    points: np.ndarray, goal: np.ndarray, obstacles: Obstacles, params: ApfParams, *,
+    improved: bool,
+) -> np.ndarray:
+    """Eq. (6)-(7): F = F_att + sum of F_rep, per axis.  points (..., 2) -> (..., 2)."""
+    return field_at(points, goal, obstacles, params, improved=improved)[1]
+
+
+def field_at(
+    points: np.ndarray,
+    goal: np.ndarray,
+    obstacles: Obstacles,
+    params: ApfParams,
+    *,
+    improved: bool,
+    attraction: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (1)-(11) in one pass: potential (...,), force (..., 2), clearance (...,).
+
+    One ``Obstacles.nearest`` call serves the potential, the force and the clearance (the
+    signed distance to the nearest obstacle, +inf with none), which is what the planner's step
+    and the PSO's whole-swarm scoring need.
+    """
+    q = np.asarray(points, dtype=float)
+    g = np.asarray(goal, dtype=float)
+    to_goal = g - q
+    rho_g = np.sqrt((to_goal * to_goal).sum(-1))
+    if attraction:
+        u = 0.5 * params.k_att * rho_g * rho_g
+        f = params.k_att * to_goal
+    else:
+        u = np.zeros(q.shape[:-1])
+        f = np.zeros(q.shape)
+    if not len(obstacles):
+        return u, f, np.full(q.shape[:-1], np.inf)
+    dist, normal = obstacles.nearest(q)
+    u_rep, f_rep = _repulsion(dist, normal, to_goal, rho_g, params, improved)
+    return u + u_rep, f + f_rep, dist.min(-1)
+
+
+# ---------------------------------------------------------------------- helpers
+def _repulsion(
+    dist: np.ndarray,
+    normal: np.ndarray,
+    to_goal: np.ndarray,
+    rho_g: np.ndarray,
+    params: ApfParams,
+    improved: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sum of Eq. (3)/(4) or Eq. (8)-(11) over obstacles from their distances and normals.
+
+    dist (..., K), normal (..., K, 2), to_goal (..., 2), rho_g (...,).
+    """
+    rho0 = params.rho0_m
+    rho = np.maximum(dist, params.min_distance_m)
+    inv = np.where(dist <= rho0, 1.0 / rho - 1.0 / rho0, 0.0)  # (1/rho_o - 1/rho0), 0 outside
+    if not improved:
+        k = params.k_rep_traditional
+        u = 0.5 * k * (inv * inv).sum(-1)  # Eq. (3)
+        mag = k * inv / (rho * rho)  # Eq. (4)
+        return u, (mag[..., None] * normal).sum(-2)
+    k = params.k_rep
+    g2 = rho_g * rho_g
+    inv2 = (inv * inv).sum(-1)
+    u = 0.5 * k * inv2 * g2  # Eq. (8)
+    mag1 = k * (inv / (rho * rho)) * g2[..., None]  # Eq. (10), away from the obstacle
+    f1 = (mag1[..., None] * normal).sum(-2)
+    # Eq. (11): K_rep (..)^2 rho_g along unit(q_g - q); rho_g * unit = to_goal.
+    f2 = (k * inv2)[..., None] * to_goal
+    return u, f1 + f2

@@ -1,0 +1,216 @@
+"""Particle swarm search for the virtual target.
+
+Sun et al. 2026 (see ``potential``), section 2.2-2.3: Eq. (12)-(13) (velocity and position
+update) with time-varying inertia and acceleration coefficients (w and c1 fall, c2 rises;
+Ratnaweera et al. 2004), step 4 (non-uniform seeding, most particles in the free sector outside
+the tangent lines) and steps 5-7 with Eq. (15) (the evaluation function, pbest and gbest).
+
+The swarm is a ``(P, 2)`` array of [north, east] points in metres; the objective scores the
+whole swarm in one call, ``(P, 2) -> (P,)``. Particles stay inside the search disc.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .obstacles import Obstacles
+from .potential import ApfParams, field_at
+
+__all__ = [
+    "PsoParams",
+    "PsoResult",
+    "EscapeWeights",
+    "minimize",
+    "seed_swarm",
+    "virtual_target_cost",
+    "INFEASIBLE",
+]
+
+# Score of an infeasible particle (inside an obstacle, or out of sight when required): large but
+# finite so the swarm arithmetic never meets inf - inf.
+INFEASIBLE = 1e12
+
+
+@dataclass(frozen=True)
+class EscapeWeights:
+    """Weights of Eq. (15) (the ``planner.pso.weights`` config section)."""
+
+    w_p: float = field(default=1.0, metadata={"min": 0.0})
+    w_d: float = field(default=1.0, metadata={"min": 0.0})
+    w_a: float = field(default=1.0, metadata={"min": 0.0})
+    reward: float = field(default=1.0, metadata={"min": 0.0})  # lambda
+    potential_scale: float = field(default=1e5, metadata={"min": 0.0, "min_exclusive": True})
+    distance_ratio: float = field(default=1.5, metadata={"min": 0.0})
+
+
+@dataclass(frozen=True)
+class PsoParams:
+    """Swarm size, schedule and search disc (the ``planner.pso`` config section)."""
+
+    particles: int = field(default=30, metadata={"min": 4, "help": "swarm size, normal trap"})
+    iterations: int = field(default=40, metadata={"min": 1, "help": "iterations, normal trap"})
+    search_radius_m: float = field(default=180.0, metadata={"min": 0.0, "min_exclusive": True})
+    severe_particles: int = field(default=60, metadata={"min": 4})
+    severe_iterations: int = field(default=80, metadata={"min": 1})
+    severe_search_radius_m: float = field(default=450.0, metadata={"min": 0.0,
+                                                                   "min_exclusive": True})
+    sector_share: float = field(default=0.8, metadata={"min": 0.0, "max": 1.0})
+    min_radius_fraction: float = field(default=0.25, metadata={"min": 0.0, "max": 1.0})
+    w_start: float = field(default=0.9, metadata={"min": 0.0, "max": 1.5})
+    w_end: float = field(default=0.4, metadata={"min": 0.0, "max": 1.5})
+    c1_start: float = field(default=2.5, metadata={"min": 0.0, "max": 4.0})
+    c1_end: float = field(default=0.5, metadata={"min": 0.0, "max": 4.0})
+    c2_start: float = field(default=0.5, metadata={"min": 0.0, "max": 4.0})
+    c2_end: float = field(default=2.5, metadata={"min": 0.0, "max": 4.0})
+    max_velocity_fraction: float = field(default=0.2, metadata={"min": 0.0,
+                                                                "min_exclusive": True,
+                                                                "max": 2.0})
+    patience: int = field(default=12, metadata={"min": 1})
+    tolerance: float = field(default=1e-6, metadata={"min": 0.0})
+    weights: EscapeWeights = field(default_factory=EscapeWeights)
+
+
+@dataclass(frozen=True)
+class PsoResult:
+    """Outcome of one swarm search; failing to converge is data, not an exception.
+
+    best (2,) gbest; value its score; iterations run; evaluations = objective calls x P;
+    converged when gbest stopped improving for ``patience`` iterations.
+    """
+
+    best: np.ndarray
+    value: float
+    iterations: int
+    evaluations: int
+    converged: bool
+
+
+def minimize(
+    objective: Callable[[np.ndarray], np.ndarray],
+    initial: np.ndarray,
+    center: np.ndarray,
+    radius: float,
+    iterations: int,
+    params: PsoParams,
+    rng: np.random.Generator,
+) -> PsoResult:
+    """Eq. (12)-(13) with time-varying w, c1, c2: minimise ``objective`` over the disc.
+
+    initial (P, 2) seeded swarm; center (2,) and radius (m) bound the search disc.
+    """
+    x = _clip_disc(np.array(initial, dtype=float), center, radius)
+    n = x.shape[0]
+    vmax = params.max_velocity_fraction * radius
+    v = np.zeros_like(x)
+    val = objective(x)
+    pbest, pval = x.copy(), val.copy()
+    g = int(pval.argmin())
+    gbest, gval = pbest[g].copy(), float(pval[g])
+    stale, done = 0, 0
+    for it in range(iterations):
+        frac = it / max(iterations - 1, 1)
+        w = params.w_start + (params.w_end - params.w_start) * frac
+        c1 = params.c1_start + (params.c1_end - params.c1_start) * frac
+        c2 = params.c2_start + (params.c2_end - params.c2_start) * frac
+        r = rng.random((2, n, 1))
+        v = w * v + c1 * r[0] * (pbest - x) + c2 * r[1] * (gbest - x)  # Eq. (12)
+        v = np.clip(v, -vmax, vmax)
+        x = _clip_disc(x + v, center, radius)  # Eq. (13)
+        val = objective(x)
+        better = val < pval
+        pbest[better], pval[better] = x[better], val[better]
+        g = int(pval.argmin())
+        done = it + 1
+        if pval[g] < gval - params.tolerance * max(1.0, abs(gval)):
+            gbest, gval, stale = pbest[g].copy(), float(pval[g]), 0
+        else:
+            stale += 1
+            if stale >= params.patience:
+                break
+    return PsoResult(gbest, gval, done, n * (done + 1), stale >= params.patience)
+
+
+def seed_swarm(
+    rng: np.random.Generator,
+    center: np.ndarray,
+    radius: float,
+    n: int,
+    sector_start: float,
+    sector_width: float,
+    share: float,
+    min_radius_fraction: float,
+) -> np.ndarray:
+    """Step 4: (n, 2) particles, a ``share`` of them in the free sector, the rest in the disc.
+
+    Sector particles sit at bearings uniform in [start, start + width] and at ranges uniform in
+    area between ``min_radius_fraction * radius`` and ``radius`` (the region outside the
+    tangent lines, away from the minimum); the others are uniform over the whole disc.
+    """
+    k = int(round(share * n))
+    u = rng.random((n, 2))
+    r_lo = min_radius_fraction * radius
+    ang = np.empty(n)
+    rad = np.empty(n)
+    ang[:k] = sector_start + sector_width * u[:k, 0]
+    rad[:k] = np.sqrt(r_lo * r_lo + (radius * radius - r_lo * r_lo) * u[:k, 1])
+    ang[k:] = 2.0 * np.pi * u[k:, 0]
+    rad[k:] = radius * np.sqrt(u[k:, 1])
+    return np.asarray(center, dtype=float) + rad[:, None] * np.stack(
+        [np.cos(ang), np.sin(ang)], axis=-1
+    )
+
+
+def virtual_target_cost(
+    points: np.ndarray,
+    minimum: np.ndarray,
+    goal: np.ndarray,
+    obstacles: Obstacles,
+    apf: ApfParams,
+    weights: EscapeWeights,
+    *,
+    improved: bool = True,
+    extra_potential: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
+    margin_m: float = 0.0,
+    line_of_sight: bool = False,
+) -> np.ndarray:
+    """Eq. (15): val = w_p U_p/1e5 + w_d (d/rho0 - 1.5)^2 - w_a (1 - cos theta) - lambda.
+
+    points (P, 2) particles; minimum (2,) the trap position. The base reward lambda goes to the
+    particles that pass step 5's filters (potential below the minimum's, force not pointing back
+    at the minimum). A particle inside an obstacle grown by ``margin_m`` is infeasible, and so,
+    with ``line_of_sight``, is one the vessel cannot see from the minimum (an improvement on the
+    paper: a target behind an obstacle draws the vessel into it). ``extra_potential`` adds a
+    field (potential (P,), force (P, 2)), e.g. the remembered minima. -> (P,).
+    """
+    p = np.asarray(points, dtype=float)
+    m = np.asarray(minimum, dtype=float)
+    both = np.concatenate([p, m[None, :]])
+    u, f, clear = field_at(both, goal, obstacles, apf, improved=improved)
+    if extra_potential is not None:
+        eu, ef = extra_potential(both)
+        u, f = u + eu, f + ef
+    u_p, f_p, u_min = u[:-1], f[:-1], u[-1]
+    back = m - p
+    d_cur = np.sqrt((back * back).sum(-1))
+    fn = np.sqrt((f_p * f_p).sum(-1))
+    cos = (f_p * back).sum(-1) / np.maximum(fn * d_cur, 1e-12)
+    val = (
+        weights.w_p * u_p / weights.potential_scale
+        + weights.w_d * (d_cur / apf.rho0_m - weights.distance_ratio) ** 2
+        - weights.w_a * (1.0 - cos)
+    )
+    val = val - weights.reward * ((u_p < u_min) & (cos < 0.0))
+    bad = clear[:-1] < margin_m
+    if line_of_sight and len(obstacles):
+        bad |= obstacles.segment_clearance(m, p) < margin_m
+    return np.where(bad, INFEASIBLE, val)
+
+
+def _clip_disc(x: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
+    rel = x - center
+    r = np.sqrt((rel * rel).sum(-1, keepdims=True))
+    scale = np.where(r > radius, radius / np.maximum(r, 1e-12), 1.0)
+    return center + rel * scale

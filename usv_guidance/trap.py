@@ -1,0 +1,142 @@
+"""Local-minimum detection, enclosure score and the free sector outside the tangent lines.
+
+Sun et al. 2026 (see ``potential``), section 2.3: step 1 (trap detection from the last positions
+or a vanishing force), step 2 with Eq. (14) (enclosure score and the 0.6 escalation) and step 3
+(the two obstacles bounding the largest angular gap and the tangent lines from the vessel to
+them). Bearings are angles from north toward east, radians: a bearing b is the direction
+``[cos b, sin b]`` in the [north, east] frame. Only obstacles that currently repel
+(boundary distance <= rho0) count, as in the paper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .obstacles import Obstacles
+
+__all__ = ["Sector", "is_trapped", "enclosure_score", "free_sector", "bearings"]
+
+_TWO_PI = 2.0 * np.pi
+
+
+@dataclass(frozen=True)
+class Sector:
+    """The free sector of step 3: bearings from ``start`` counter-clockwise through ``width``.
+
+    ``left`` and ``right`` index the two obstacles (into the obstacle set) that bound the
+    largest gap, -1 when fewer than one obstacle repels; ``score`` is Eq. (14).
+    """
+
+    start: float
+    width: float
+    left: int
+    right: int
+    score: float
+
+    def contains(self, bearing: np.ndarray) -> np.ndarray:
+        """(...,) True where a bearing (radians) lies inside the sector."""
+        return np.mod(np.asarray(bearing, dtype=float) - self.start, _TWO_PI) <= self.width
+
+
+def is_trapped(
+    history: np.ndarray, position: np.ndarray, step_m: float, force_norm: float, *,
+    ratio: float = 3.0, force_epsilon: float = 1e-9,
+) -> bool:
+    """Step 1: trapped when the vessel moved < ratio x step from the oldest remembered position.
+
+    history (H, 2) the last H positions, oldest first (free straight motion over H steps covers
+    H x step, so ratio 3 with H = 4 flags oscillation and stalls); or when |F| ~ 0.
+    """
+    if force_norm <= force_epsilon:
+        return True
+    oldest = history[0]
+    d = float(np.hypot(position[0] - oldest[0], position[1] - oldest[1]))
+    return d < ratio * step_m
+
+
+def bearings(position: np.ndarray, obstacles: Obstacles, rho0: float) -> tuple[np.ndarray, ...]:
+    """Bearings of the repelling obstacles and their angular extents, as seen from position.
+
+    Returns ``(index (R,), bearing (R,), lo (R,), hi (R,))``: the obstacle indices with
+    boundary distance <= rho0, the bearing of each one's nearest boundary point, and the
+    extents of its tangent lines relative to that bearing (lo <= 0 <= hi, radians).
+    """
+    q = np.asarray(position, dtype=float)
+    dist, normal = obstacles.nearest(q)
+    idx = np.flatnonzero(dist <= rho0)
+    toward = -normal[idx]
+    b = np.arctan2(toward[:, 1], toward[:, 0])
+    lo, hi = _extents(q, obstacles, b, idx)
+    return idx, b, lo, hi
+
+
+def enclosure_score(position: np.ndarray, obstacles: Obstacles, rho0: float) -> float:
+    """Eq. (14): S = (2 pi - largest gap between sorted bearings) / (2 pi), in [0, 1).
+
+    position (2,). One repelling obstacle (or none) gives 0; four at 90 degrees give 0.75.
+    """
+    _, b, _, _ = bearings(position, obstacles, rho0)
+    if len(b) < 2:
+        return 0.0
+    return float((_TWO_PI - _gaps(np.sort(b)).max()) / _TWO_PI)
+
+
+def free_sector(position: np.ndarray, obstacles: Obstacles, rho0: float) -> Sector:
+    """Step 3: the sector between the tangent lines that bound the largest angular gap.
+
+    The largest gap in Eq. (14) runs counter-clockwise from obstacle ``left`` to obstacle
+    ``right``; the free sector starts at ``left``'s tangent line on the gap side and ends at
+    ``right``'s. With one repelling obstacle both are the same obstacle and the sector is
+    everything outside its shadow. When the tangents overlap (no line of sight through the
+    gap) the sector falls back to the gap between the bearings themselves.
+    """
+    idx, b, lo, hi = bearings(position, obstacles, rho0)
+    if len(b) == 0:
+        return Sector(0.0, _TWO_PI, -1, -1, 0.0)
+    order = np.argsort(b)
+    bs = b[order]
+    gaps = _gaps(bs)
+    k = int(gaps.argmax())
+    i, j = order[k], order[(k + 1) % len(bs)]
+    score = 0.0 if len(b) < 2 else float((_TWO_PI - gaps[k]) / _TWO_PI)
+    start = bs[k] + hi[i]
+    width = gaps[k] - hi[i] + lo[j]  # lo <= 0
+    if width <= 0.0:
+        start, width = bs[k], gaps[k]
+    return Sector(float(np.mod(start, _TWO_PI)), float(width), int(idx[i]), int(idx[j]), score)
+
+
+# ---------------------------------------------------------------------- helpers
+def _gaps(sorted_b: np.ndarray) -> np.ndarray:
+    """Angular gaps between consecutive sorted bearings, closed with the first + 2 pi."""
+    return np.diff(np.append(sorted_b, sorted_b[0] + _TWO_PI))
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % _TWO_PI - np.pi
+
+
+def _extents(
+    q: np.ndarray, obstacles: Obstacles, b: np.ndarray, idx: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tangent-line offsets (lo, hi) of the selected obstacles around their bearings b."""
+    nc = obstacles.n_circles
+    lo = np.zeros(len(idx))
+    hi = np.zeros(len(idx))
+    circ = idx < nc
+    if circ.any():
+        c = idx[circ]
+        dc = np.linalg.norm(obstacles.centers[c] - q, axis=-1)
+        half = np.arcsin(np.clip(obstacles.radii[c] / np.maximum(dc, 1e-12), 0.0, 1.0))
+        lo[circ], hi[circ] = -half, half
+    if (~circ).any():
+        # Polygon vertices, packed (Q, M, 2) with repeats of the first vertex as padding; the
+        # repeats change no extent. Offsets of every vertex bearing from the nearest-point one.
+        verts = obstacles._a[idx[~circ] - nc]
+        rel = verts - q
+        ang = _wrap(np.arctan2(rel[..., 1], rel[..., 0]) - b[~circ][:, None])
+        lo[~circ] = np.minimum(ang.min(-1), 0.0)
+        hi[~circ] = np.maximum(ang.max(-1), 0.0)
+    return lo, hi
