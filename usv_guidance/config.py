@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import importlib.util
 import math
 import reprlib
 import types
@@ -260,7 +261,13 @@ def _section_types() -> dict[str, type]:
     """The top-level sections and the dataclass each one loads into (imported lazily)."""
     out: dict[str, type] = {}
     for name, (module, attr) in _SECTIONS.items():
-        out[name] = getattr(importlib.import_module(module, __package__), attr)
+        try:
+            mod = importlib.import_module(module, __package__)
+        except ModuleNotFoundError as exc:
+            if exc.name == importlib.util.resolve_name(module, __package__):
+                continue  # that section's owner is not built yet: the section loads as None
+            raise
+        out[name] = getattr(mod, attr)
     return out
 
 
@@ -289,10 +296,11 @@ def load_config(path: str | Path | None = None) -> Config:
     data = load_yaml(src_path)
     sections = _section_types()
     for name in data:
-        if name not in sections:
-            raise ConfigError(source, str(name), f"unknown section (known: {', '.join(sections)})")
-    built = {
-        name: from_mapping(cls, data.get(name), source=source, key=name)
+        if name not in _SECTIONS:
+            raise ConfigError(source, str(name), f"unknown section (known: {', '.join(_SECTIONS)})")
+    built = {name: None for name in _SECTIONS}
+    built.update(
+        (name, from_mapping(cls, data.get(name), source=source, key=name))
         for name, cls in sections.items()
-    }
+    )
     return Config(source=source, **built)
