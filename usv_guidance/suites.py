@@ -76,7 +76,7 @@ def paper_cases(quick: bool = False) -> list[Scenario]:
     return out
 
 
-def trap_set(quick: bool = False, *, ring_radius_m: float = 90.0) -> list[Scenario]:
+def trap_set(quick: bool = False, *, ring_radius_m: float = 70.0) -> list[Scenario]:
     """Every trap family at several sizes; ``quick`` keeps one or two of each."""
     cups = [u_cup(d) for d in (40.0, 100.0, 180.0, 280.0)]
     cups += [u_cup_circles(d) for d in (80.0, 160.0)]
@@ -292,7 +292,7 @@ def ring_enclosure_score(gap_rad: float) -> float:
 def ring_with_gap(
     score: float,
     *,
-    ring_radius_m: float = 90.0,
+    ring_radius_m: float = 70.0,
     radius_m: float = 15.0,
     centre_along_m: float = 700.0,
 ) -> Scenario:
