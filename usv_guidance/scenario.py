@@ -115,12 +115,8 @@ def _planner_overrides(value: Any, source: str) -> Mapping[str, Any]:
     overrides = value or {}
     if not isinstance(overrides, Mapping):
         raise ConfigError(source, "planner", "expected a mapping of planner overrides")
-    try:  # the planner schema is imported lazily, as config.py does
-        from .planner import PlannerConfig
-    except ModuleNotFoundError as exc:  # pragma: no cover - only while the planner is unbuilt
-        if exc.name != f"{__package__}.planner":
-            raise
-        return overrides
+    from .planner import PlannerConfig  # lazily, as config.py imports each section's owner
+
     replace_nested(PlannerConfig(), overrides, source=source, key="planner")
     return overrides
 

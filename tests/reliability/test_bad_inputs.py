@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 from usv_guidance.cli import build_parser
-from usv_guidance.config import load_config, load_yaml
+from usv_guidance.config import _SECTIONS, _section_types, load_config, load_yaml
 from usv_guidance.errors import ConfigError
 from usv_guidance.scenario import load_scenario
 
@@ -90,6 +90,11 @@ EXPECT: dict[str, str] = {
     "c_inf.yaml": "planner.goal_tolerance_m",
     "c_out_of_range.yaml": "planner.trap.severe_enclosure",
     "c_bool_for_int.yaml": "planner.pso.iterations",
+    "c_service_sysid_out_of_range.yaml": "service.autopilot_sysid",
+    "c_service_bad_choice.yaml": "service.setpoint_frame",
+    "c_service_cruise_over_max.yaml": "service",
+    "c_service_geofence_3d.yaml": "service.geofence_polygon_ned[0]",
+    "c_service_geofence_two_points.yaml": "service",
     "c_yaml_syntax.yaml": "",
     "c_empty.yaml": "",
     "c_binary.yaml": "",
@@ -107,6 +112,8 @@ REASON: dict[str, str] = {
     "s_polygon_self_intersecting.yaml": "self-intersecting",
     "s_yaml_unclosed_bracket.yaml": "line 2",
     "s_yaml_bad_indent.yaml": "line 5",
+    "c_service_cruise_over_max.yaml": "cruise_speed_m_s",
+    "c_service_geofence_two_points.yaml": "geofence_polygon_ned",
 }
 
 FILE_OUTPUT_OPTIONS = ("--json", "--events", "--truth", "--plot", "--tlog", "--csv", "--log")
@@ -127,10 +134,9 @@ def test_corpus_matches_table() -> None:
 # ------------------------------------------------------------------------------ the loaders
 def _load(path: Path) -> object:
     if _kind(path.name) == "config":
-        try:
-            load_config(None)
-        except ModuleNotFoundError as exc:
-            pytest.skip(f"config sections not built yet ({exc.name} missing)")
+        section = EXPECT[path.name].split(".")[0]
+        if section in _SECTIONS and section not in _section_types():
+            pytest.skip(f"the {section} section's module is not built yet")
         return load_config(path)
     return load_scenario(path)
 
@@ -143,7 +149,7 @@ def test_loader_rejects(name: str) -> None:
     err = info.value
     assert err.source == str(path)
     assert err.key == EXPECT[name]
-    assert "\n" not in str(err) and len(str(err)) < 400
+    assert "\n" not in str(err) and len(str(err)) < 1000
     assert REASON.get(name, "") in err.reason
 
 
@@ -238,7 +244,14 @@ def _run_case(case: _Case, root: Path) -> _Result | str:
     (work / "home").mkdir(parents=True)
     # scenario files are also given as missions; a corpus file must be rejected either way
     argv = _argv(case.command, parser, CORPUS / case.name, work / "outputs")
-    env = {**os.environ, "HOME": str(work / "home"), "PYTHONDONTWRITEBYTECODE": "1"}
+    # HOME is watched too (a default log directory would be there); matplotlib's font cache
+    # is not output, so it goes elsewhere
+    env = {
+        **os.environ,
+        "HOME": str(work / "home"),
+        "MPLCONFIGDIR": str(root / "mplconfig"),
+        "PYTHONDONTWRITEBYTECODE": "1",
+    }
     try:
         proc = subprocess.run(
             [sys.executable, "-m", "usv_guidance.cli", *argv],

@@ -1,0 +1,2 @@
+service:
+  setpoint_frame: body_ned

@@ -1,0 +1,2 @@
+service:
+  autopilot_sysid: 300     # MAVLink system ids are 1..255
