@@ -1,0 +1,1156 @@
+"""The emulated ArduPilot Rover (motorboat), sans-I/O: messages in, messages out, fixed ticks.
+
+:class:`Autopilot` is a pure object. Drive it in memory::
+
+    ap = Autopilot(SimConfig(), seed=1)
+    link = ap.add_link()
+    ap.handle(msg, link)        # a decoded pymavlink message from a peer on that link
+    ap.step()                   # one 50 Hz tick: 20000 us of sim time
+    for out in ap.outgoing(link):
+        ...                     # pymavlink messages to pack and send, in order
+
+``handle`` acts at once (between ticks, i.e. at a tick boundary) and queues its replies;
+``step`` runs failsafes, the mode, the navigation law, the plant and the telemetry schedule.
+Nothing here reads a clock, a socket or a file (the truth recorder, if given, may write one).
+
+Behaviour follows ../shared/ardupilot-rover-mavlink.md (its sections are cited as "contract
+§n") and usv-dynamics.md section 6. Where the mock simplifies, the docstring of the method
+says so. Deliberate differences from a real SITL, all documented in the README:
+
+* home and the EKF origin are the scenario origin (the real SITL uses its boot location), so
+  LOCAL_POSITION_NED is the scenario frame;
+* no RC receiver: MANUAL/ACRO/STEERING/SIMPLE drift with motors idle, FS_THR_ENABLE is 0;
+* parameter names are Rover 4.6's (SYSID_THISMAV, SYSID_MYGCS, SRn_*); SET_MODE is acked
+  with COMMAND_ACK(command=11) as 4.x does.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from ..geo import latlon_to_ned, ned_to_latlon
+from ..scenario import DEFAULT_ORIGIN, GeoOrigin
+from .config import SimConfig
+from .dynamics import BoatState, Disturbances, LagBuffer, Plant, wrap_2pi, wrap_pi
+from .mission import MISSION, MissionItem, MissionStore
+from .nav import Estimate, Navigator, NavLimits
+from .params import ParamTable
+from .streams import GROUP_MESSAGES, STREAM_IDS, STREAMABLE, LinkStreams
+from .truth import TruthRecorder
+
+__all__ = ["Autopilot", "MODE_NAMES", "MODE_NUMBERS", "DT_US", "Statustext"]
+
+DT_US = 20_000  # one 50 Hz tick
+_DT = DT_US / 1e6
+
+MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW",
+              7: "SIMPLE", 8: "DOCK", 9: "CIRCLE", 10: "AUTO", 11: "RTL", 12: "SMART_RTL",
+              15: "GUIDED", 16: "INITIALISING"}
+MODE_NUMBERS = {v: k for k, v in MODE_NAMES.items()}
+MANUAL, ACRO, STEERING, HOLD, LOITER, SIMPLE, AUTO, RTL, SMART_RTL, GUIDED, INITIALISING = (
+    0, 1, 3, 4, 5, 7, 10, 11, 12, 15, 16)
+_ENTERABLE = {MANUAL, ACRO, STEERING, HOLD, LOITER, SIMPLE, AUTO, RTL, SMART_RTL, GUIDED}
+_AUTOPILOT_MODES = {AUTO, GUIDED, LOITER, RTL, SMART_RTL, 6, 8, 9}  # base_mode GUIDED_ENABLED
+_MANUAL_INPUT = {MANUAL, ACRO, STEERING, INITIALISING}
+_NEEDS_POSITION = {AUTO, GUIDED, LOITER, RTL, SMART_RTL}
+_NEEDS_VELOCITY = {ACRO, STEERING}
+_NOT_ARMABLE = {RTL, SMART_RTL, INITIALISING}
+
+# MAV_RESULT
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+# MAV_SEVERITY
+CRITICAL, WARNING, NOTICE, INFO = 2, 4, 5, 6
+# MAV_CMD
+_CMD = {"NAV_WAYPOINT": 16, "NAV_LOITER_UNLIM": 17, "NAV_RETURN_TO_LAUNCH": 20,
+        "DO_SET_MODE": 176, "DO_CHANGE_SPEED": 178, "DO_SET_HOME": 179, "DO_REPOSITION": 192,
+        "DO_SET_MISSION_CURRENT": 224, "MISSION_START": 300, "COMPONENT_ARM_DISARM": 400,
+        "GET_HOME_POSITION": 410, "GET_MESSAGE_INTERVAL": 510, "SET_MESSAGE_INTERVAL": 511,
+        "REQUEST_MESSAGE": 512, "REQUEST_AUTOPILOT_CAPABILITIES": 520}
+_FORCE_ARM, _FORCE_ARM_DISARM = 2989, 21196
+# Commands that carry a location: as COMMAND_LONG they have no frame -> UNSUPPORTED (contract §3)
+_LOCATION_COMMANDS = {192}  # DO_REPOSITION
+_LOCAL_FRAMES = {1, 7, 8, 9}
+_BODY_FRAMES = {8, 9}
+_GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
+# SET_POSITION_TARGET type_mask groups as Rover tests them (contract §2)
+_POS_IGNORE, _VEL_IGNORE, _ACC_IGNORE, _YAW_IGNORE, _RATE_IGNORE = 0x003, 0x018, 0x0C0, 0x400, 0x800
+_TARGET_TYPE_MASK = 0xFDF8  # POSITION_TARGET_GLOBAL_INT echo: position only
+# MAV_SYS_STATUS_SENSOR bits
+_GYRO, _ACCEL, _MAG, _BARO, _GPS = 0x1, 0x2, 0x4, 0x8, 0x20
+_MOTORS, _FENCE, _AHRS, _LOGGING, _BATTERY, _PREARM = (0x8000, 0x100000, 0x200000, 0x1000000,
+                                                       0x2000000, 0x10000000)
+# AUTOPILOT_VERSION: Rover 4.6.0 official; capabilities as GCS_MAVLINK::capabilities() minus FTP
+_FW_VERSION = (4 << 24) | (6 << 16) | (0 << 8) | 255
+_CAPABILITIES = 1 | 2 | 4 | 8 | 64 | 128 | 256 | 8192 | 16384 | 32768
+_UNIX_EPOCH_US = 1_735_689_600_000_000  # 2025-01-01: SYSTEM_TIME is sim time from a fixed date
+_GCS_CHECK_TICKS = 5  # gcs_failsafe_check runs at 10 Hz
+_PARAMS_PER_TICK = 20
+
+
+@dataclass(frozen=True)
+class Statustext:
+    """A STATUSTEXT the autopilot sent, kept for tests and the CLI log."""
+
+    t_us: int
+    severity: int
+    text: str
+
+
+@dataclass
+class _Link:
+    streams: LinkStreams
+    out: deque = field(default_factory=deque)
+    params_pending: deque = field(default_factory=deque)
+
+
+@dataclass
+class _Guided:
+    """GUIDED sub-mode state (mode_guided.cpp)."""
+
+    sub: str = "stop"  # wp | loiter | heading | rate | stop
+    heading: float = 0.0  # rad
+    rate: float = 0.0  # rad/s
+    speed: float = 0.0  # m/s, signed
+    target_time_us: int = 0
+    have_target: bool = False  # heading/rate target not yet timed out
+    notify: bool = False  # send MISSION_ITEM_REACHED(0) on arrival
+
+
+class Autopilot:
+    """ArduPilot Rover with FRAME_CLASS=2 and the boat it drives.
+
+    Parameters
+    ----------
+    config : the ``sim:`` section.
+    origin : geodetic origin of the local frame; home and EKF origin (default SITL's CMAC).
+    start_ne : (n, e) start position in metres in that frame.
+    start_heading_rad : initial heading (0 = north).
+    seed : feeds every noise stream (numpy SeedSequence).
+    truth : optional recorder of the true track and hull contacts.
+    """
+
+    def __init__(self, config: SimConfig, *, origin: GeoOrigin = DEFAULT_ORIGIN,
+                 start_ne: tuple[float, float] = (0.0, 0.0), start_heading_rad: float = 0.0,
+                 seed: int = 0, truth: TruthRecorder | None = None) -> None:
+        self.config = config
+        self.params = ParamTable(config)
+        self.sysid = config.sysid
+        self.origin = origin
+        self.home = origin
+        self.t_us = 0
+        self.tick = 0
+        self.mode = MANUAL  # INITIAL_MODE 0
+        self.armed = False
+        self.plant = Plant(config.plant, BoatState(start_ne[0], start_ne[1],
+                                                   wrap_2pi(start_heading_rad)), _DT)
+        self.dist = Disturbances(config.disturbances(), seed, _DT)
+        self._gps_lag = LagBuffer(5, start_ne[0], start_ne[1])  # 0.1 s GPS latency
+        self._gps_pos = start_ne
+        self.nav = Navigator(_DT)
+        self.guided = _Guided()
+        self.truth = truth
+        self.statustexts: list[Statustext] = []
+        self.mission = MissionStore(self._home_item)
+        self._links: dict[int, _Link] = {}
+        self._speed_override: float | None = None
+        self._loiter_point: tuple[float, float] | None = None
+        self._auto_seq = 1
+        self._auto_hold_until_us: int | None = None
+        self._rtl_reached = False
+        self._gcs_seen_us: int | None = None
+        self._fs_bits = 0
+        self._fs_triggered = 0
+        self._fs_start_us = 0
+        self._position_ready_us = int(config.autopilot.position_ready_s * 1e6)
+        self.est = self._estimate()
+        self.hooks: list[Callable[[Autopilot], None]] = []  # called after every step
+        self._after_ack: list[mav.MAVLink_message] = []  # sent right after a COMMAND_ACK
+        self._text_id = 0
+
+    # ================================================================== public API
+    def add_link(self) -> int:
+        """Open a MAVLink channel; returns its id. Streams start at the SRn defaults."""
+        link_id = len(self._links)
+        self._links[link_id] = _Link(LinkStreams(self.params.stream_rates(link_id), self.t_us))
+        return link_id
+
+    @property
+    def links(self) -> list[int]:
+        return list(self._links)
+
+    @property
+    def mode_name(self) -> str:
+        return MODE_NAMES.get(self.mode, str(self.mode))
+
+    @property
+    def state(self) -> BoatState:
+        """The true state (n, e, psi, u, r)."""
+        return self.plant.state
+
+    @property
+    def position_ready(self) -> bool:
+        return self.t_us >= self._position_ready_us
+
+    def outgoing(self, link_id: int) -> Iterator[mav.MAVLink_message]:
+        """Yield and forget every message queued for ``link_id``."""
+        q = self._links[link_id].out
+        while q:
+            yield q.popleft()
+
+    def handle(self, msg: mav.MAVLink_message, link_id: int) -> None:
+        """Apply one decoded message from a peer on ``link_id``; replies are queued."""
+        kind = msg.get_type()
+        if not self._addressed_to_me(msg):
+            return
+        handler = _HANDLERS.get(kind)
+        if handler is not None:
+            handler(self, msg, link_id)
+
+    def step(self) -> None:
+        """One fixed tick (contract order: failsafe, mode + navigation, disturbances, plant,
+        sensors, truth, telemetry)."""
+        if self.tick % _GCS_CHECK_TICKS == 0:
+            self._gcs_failsafe_check()
+        lim = self._limits()
+        u_cmd, r_cmd = self._run_mode(lim)
+        prev = (self.plant.state.n, self.plant.state.e)
+        self.dist.step()
+        self.plant.step(u_cmd, r_cmd, self.dist.cn, self.dist.ce)
+        self.t_us += DT_US
+        self.tick += 1
+        s = self.plant.state
+        self._gps_pos = self._gps_lag.push(s.n, s.e)
+        self.est = self._estimate()
+        if self.truth is not None:
+            hit = self.truth.observe(self.tick, self.t_us, prev, s.n, s.e, s.psi, s.u, s.r,
+                                     self.mode_name, self.armed)
+            if hit is not None:
+                self.send_text(CRITICAL, f"Collision: hull hit obstacle {hit.obstacle}")
+        for link, reply in self.mission.update(self.t_us):
+            self._links[link].out.append(reply)
+        self._telemetry()
+        for hook in self.hooks:
+            hook(self)
+
+    def send_text(self, severity: int, text: str) -> None:
+        """STATUSTEXT on every link (GCS_SEND_TEXT); over 50 characters it is sent in
+        chunks sharing a non-zero id, as MAVLink 2 allows."""
+        self.statustexts.append(Statustext(self.t_us, severity, text))
+        raw = text.encode()[:250]
+        chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)] or [b""]
+        text_id = 0
+        if len(chunks) > 1:
+            self._text_id = self._text_id % 65535 + 1
+            text_id = self._text_id
+        for link in self._links.values():
+            for k, chunk in enumerate(chunks):
+                link.out.append(mav.MAVLink_statustext_message(severity, chunk, text_id, k))
+
+    # ================================================================== modes
+    def set_mode(self, number: int) -> bool:
+        """Rover::set_mode(): same mode is a no-op success; refusal prints a warning."""
+        if number == self.mode:
+            return True
+        if number not in _ENTERABLE or not self._enter(number):
+            self.send_text(WARNING, "Flight mode change failed")
+            return False
+        self._broadcast(self._heartbeat())  # Rover queues a heartbeat after a mode change
+        return True
+
+    def _enter(self, number: int) -> bool:
+        """Mode::enter(): position checks only while armed, then the mode's own _enter()."""
+        ok_pos = self.position_ready and self._fs_ekf_ok()
+        if self.armed and ((number in _NEEDS_POSITION or number in _NEEDS_VELOCITY)
+                           and not ok_pos):
+            return False
+        if number in (LOITER, RTL, SMART_RTL) and not self.position_ready:
+            return False  # no stopping point / no home without a position
+        if number == AUTO and self.mission.count(MISSION) <= 1:
+            return False  # "fail to enter auto if no mission commands"
+        self.mode = number
+        self._speed_override = None  # wp_nav.init() in every navigating mode's _enter
+        self.nav.stop_wp()
+        if number == GUIDED:
+            self.guided = _Guided()
+            if self.position_ready:
+                self._start_loiter()  # a boat starts GUIDED loitering at its stopping point
+            else:
+                self.guided.sub = "stop"
+        elif number == LOITER:
+            self._start_loiter()
+        elif number in (RTL, SMART_RTL):
+            self._rtl_reached = False
+            self._set_destination(self._home_ne())
+        elif number == AUTO:
+            self._auto_hold_until_us = None
+            self._auto_start(self._auto_seq)
+        return True
+
+    def _start_loiter(self) -> None:
+        self.nav.stop_wp()
+        self._loiter_point = self.nav.stopping_point(self.est, self._limits())
+        if self.mode == GUIDED:
+            self.guided.sub = "loiter"
+
+    def _run_mode(self, lim: NavLimits) -> tuple[float, float]:
+        """Run the current mode; returns the plant commands (u, r)."""
+        m = self.mode
+        est = self.est
+        if m == GUIDED:
+            self._run_guided(est, lim)
+        elif m == LOITER:
+            self._loiter(est, lim)
+        elif m in (RTL, SMART_RTL):
+            self._run_rtl(est, lim)
+        elif m == AUTO:
+            self._run_auto(est, lim)
+        else:  # HOLD and the pilot modes without a pilot: motors stop, the boat drifts
+            self.nav.idle()
+        if not self.armed:
+            self.nav.idle()
+        return self.nav.u_des, self.nav.r_des
+
+    def _loiter(self, est: Estimate, lim: NavLimits) -> None:
+        if self._loiter_point is None:
+            self._loiter_point = (est.n, est.e)
+        if self.armed:
+            self.nav.update_loiter(self._loiter_point, est, lim)
+
+    def _navigate(self, est: Estimate, lim: NavLimits) -> bool:
+        """AR_WPNav::update(); nothing happens (and nothing is reached) while disarmed."""
+        if not self.armed:
+            return False
+        return self.nav.update_wp(est, lim)
+
+    def _run_guided(self, est: Estimate, lim: NavLimits) -> None:
+        g = self.guided
+        if g.sub in ("heading", "rate") and g.have_target and (
+            self.t_us - g.target_time_us > self._guided_timeout_us()
+        ):
+            timeout = self._guided_timeout_us() / 1e6
+            self.send_text(WARNING, f"target not received last {timeout:.1f} secs, stopping")
+            g.have_target = False
+        if g.sub == "wp":
+            if self._navigate(est, lim):
+                if g.notify:
+                    g.notify = False
+                    self._broadcast(mav.MAVLink_mission_item_reached_message(0))
+                self._start_loiter()
+        elif g.sub in ("heading", "rate"):
+            if not g.have_target:
+                self._start_loiter()
+                self._loiter(est, lim)
+            elif g.sub == "heading":
+                self.nav.update_heading(g.heading, g.speed, est, lim)
+            else:
+                self.nav.update_rate(g.rate, g.speed, est, lim)
+        elif g.sub == "loiter":
+            self._loiter(est, lim)
+        else:
+            self.nav.update_stop(est, lim)
+
+    def _run_rtl(self, est: Estimate, lim: NavLimits) -> None:
+        if self._rtl_reached:
+            self._loiter(est, lim)
+        elif self._navigate(est, lim):
+            self._rtl_reached = True
+            self.send_text(INFO, "Reached destination")
+            self._start_loiter()
+
+    def _guided_timeout_us(self) -> int:
+        return int(max(self.params["GUID_TIMEOUT"], 0.1) * 1e6)
+
+    def _set_destination(self, dest: tuple[float, float]) -> bool:
+        """ModeGuided::set_desired_location(): refused inside an enabled exclusion fence."""
+        if self.params["FENCE_ENABLE"] >= 1 and not self._fence_allows(dest):
+            return False
+        self.nav.set_destination(dest, self.est, self._limits())
+        if self.mode == GUIDED:
+            self.guided.sub = "wp"
+            self.guided.notify = True
+        return True
+
+    def _desired_location(self) -> tuple[float, float] | None:
+        """get_desired_location(): what POSITION_TARGET_GLOBAL_INT echoes, if anything."""
+        m = self.mode
+        if m == GUIDED:
+            if self.guided.sub == "wp":
+                return self.nav.dest
+            return self._loiter_point if self.guided.sub == "loiter" else None
+        if m == LOITER or (m in (RTL, SMART_RTL) and self._rtl_reached):
+            return self._loiter_point
+        if m in (RTL, SMART_RTL, AUTO) and self.nav.wp_active:
+            return self.nav.dest
+        if m == AUTO:
+            return self._loiter_point
+        return None
+
+    # ------------------------------------------------------------------ AUTO
+    def _auto_start(self, seq: int) -> None:
+        """Run the mission from ``seq``: NAV_WAYPOINT, LOITER_UNLIM and RTL navigate; other
+        commands are skipped except DO_CHANGE_SPEED."""
+        items = self.mission.items(MISSION)
+        while seq < len(items):
+            it = items[seq]
+            if it.command in (_CMD["NAV_WAYPOINT"], _CMD["NAV_LOITER_UNLIM"]):
+                self._auto_seq = seq
+                self._set_destination(self._item_ne(it))
+                return
+            if it.command == _CMD["NAV_RETURN_TO_LAUNCH"]:
+                self._auto_seq = seq
+                self._set_destination(self._home_ne())
+                return
+            if it.command == _CMD["DO_CHANGE_SPEED"] and it.param2 > 0:
+                self._speed_override = it.param2
+            seq += 1
+        self._auto_seq = max(len(items) - 1, 1)
+        self.send_text(INFO, "Mission Complete")
+        self._mission_done()
+
+    def _mission_done(self) -> None:
+        behave = int(self.params["MIS_DONE_BEHAVE"])
+        target = {0: HOLD, 1: LOITER, 2: ACRO, 3: MANUAL}.get(behave, HOLD)
+        self._auto_seq = 1
+        if not self.set_mode(target):
+            self.set_mode(HOLD)
+
+    def _run_auto(self, est: Estimate, lim: NavLimits) -> None:
+        items = self.mission.items(MISSION)
+        if self._auto_seq >= len(items):
+            self._mission_done()
+            return
+        item = items[self._auto_seq]
+        if self._auto_hold_until_us is not None:
+            self._loiter(est, lim)
+            if item.command != _CMD["NAV_LOITER_UNLIM"] and self.t_us >= self._auto_hold_until_us:
+                self._auto_hold_until_us = None
+                self._auto_start(self._auto_seq + 1)
+            return
+        if self._navigate(est, lim):
+            dist = round(self.nav.wp_dist)
+            self.send_text(INFO, f"Reached waypoint #{self._auto_seq} dist {dist}m")
+            self._broadcast(mav.MAVLink_mission_item_reached_message(self._auto_seq))
+            self._start_loiter()
+            hold_s = item.param1 if item.command == _CMD["NAV_WAYPOINT"] else math.inf
+            self._auto_hold_until_us = self.t_us + int(min(hold_s, 1e6) * 1e6)
+
+    # ================================================================== failsafe
+    def _gcs_failsafe_check(self) -> None:
+        """Rover::gcs_failsafe_check() + failsafe_trigger() (Rover/failsafe.cpp)."""
+        if self.params["FS_GCS_ENABLE"] < 1 or self._gcs_seen_us is None:
+            return
+        timeout_us = self.params["FS_GCS_TIMEOUT"] * 1e6
+        on = self.t_us - self._gcs_seen_us >= timeout_us
+        old_bits = self._fs_bits
+        self._fs_bits = 1 if on else 0
+        if old_bits == 0 and self._fs_bits:
+            self._fs_start_us = self.t_us
+        if self._fs_triggered and not self._fs_bits:
+            self.send_text(INFO, "GCS Failsafe Cleared")
+        self._fs_triggered &= self._fs_bits
+        hold_ok = self.mode != HOLD or (int(self.params["FS_OPTIONS"]) & 1)
+        if (not self._fs_triggered and self._fs_bits
+                and self.t_us - self._fs_start_us > self.params["FS_TIMEOUT"] * 1e6
+                and self.mode != RTL and hold_ok):
+            self._fs_triggered = self._fs_bits
+            self.send_text(WARNING, "GCS Failsafe")
+            if self.mode == AUTO and self.params["FS_GCS_ENABLE"] == 2:
+                self.send_text(WARNING, "Failsafe - Continuing Auto Mode")
+            else:
+                self._failsafe_action(int(self.params["FS_ACTION"]))
+
+    def _failsafe_action(self, action: int) -> None:
+        if action == 0:
+            return
+        if action in (3, 4) and self.set_mode(SMART_RTL):
+            return
+        if action in (1, 3) and self.set_mode(RTL):
+            return
+        self.set_mode(HOLD)
+
+    def _fs_ekf_ok(self) -> bool:
+        return True  # the mock's EKF never fails
+
+    @property
+    def failsafe_active(self) -> bool:
+        return bool(self._fs_triggered)
+
+    # ================================================================== arming
+    def arm(self, force: bool = False) -> bool:
+        """AP_Arming_Rover::arm(): pre-arm checks unless forced, then "Throttle armed"."""
+        if self.armed:
+            return True
+        if not force and self.params["ARMING_CHECK"] != 0:
+            problem = self._arming_problem()
+            if problem:
+                self.send_text(CRITICAL, f"Arm: {problem}")
+                return False
+        self.armed = True
+        self.send_text(INFO, "Throttle armed")
+        return True
+
+    def disarm(self, force: bool = False) -> bool:
+        if not self.armed:
+            return True
+        self.armed = False
+        if self.mode != AUTO:
+            self._auto_seq = 1  # mission.reset() on disarm outside AUTO
+        self.send_text(INFO, "Throttle disarmed")
+        return True
+
+    def _arming_problem(self) -> str:
+        if self.mode in _NOT_ARMABLE:
+            return "Mode not armable"
+        needs_ekf = self.mode in _NEEDS_POSITION or self.mode in _NEEDS_VELOCITY
+        if needs_ekf and not self.position_ready:
+            return "Need Position Estimate"
+        if self.params["WP_SPEED"] <= 0:
+            return "WP_SPEED too low"
+        return ""
+
+    # ================================================================== inbound messages
+    def _addressed_to_me(self, msg: mav.MAVLink_message) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return ts in (0, self.sysid) and tc in (0, 1)
+
+    def _reply(self, link_id: int, msg: mav.MAVLink_message) -> None:
+        self._links[link_id].out.append(msg)
+
+    def _broadcast(self, msg: mav.MAVLink_message) -> None:
+        for link in self._links.values():
+            link.out.append(msg)
+
+    def _on_heartbeat(self, msg, link_id: int) -> None:
+        self._note_gcs(msg)
+
+    def _note_gcs(self, msg) -> None:
+        """GCS_MAVLINK::handle_heartbeat(): only the GCS sysid counts, whatever its MAV_TYPE."""
+        if msg.get_srcSystem() == int(self.params["SYSID_MYGCS"]):
+            self._gcs_seen_us = self.t_us
+
+    def _on_command(self, msg, link_id: int) -> None:
+        is_int = msg.get_type() == "COMMAND_INT"
+        cmd = msg.command
+        if not is_int and cmd in _LOCATION_COMMANDS:
+            result = UNSUPPORTED  # no frame in COMMAND_LONG (try_command_long_as_command_int)
+        else:
+            handler = _COMMANDS.get(cmd)
+            result = handler(self, msg, link_id, is_int) if handler else UNSUPPORTED
+        self._reply(link_id, mav.MAVLink_command_ack_message(
+            cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+        for follow in self._after_ack:
+            self._reply(link_id, follow)
+        self._after_ack.clear()
+
+    def _on_set_mode(self, msg, link_id: int) -> None:
+        result = self._set_mode_common(msg.base_mode, msg.custom_mode)
+        self._reply(link_id, mav.MAVLink_command_ack_message(
+            11, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _set_mode_common(self, base_mode: float, custom_mode: float) -> int:
+        if not int(base_mode) & 1:
+            return DENIED
+        return ACCEPTED if self.set_mode(int(custom_mode)) else FAILED
+
+    def _cmd_do_set_mode(self, msg, link_id: int, is_int: bool) -> int:
+        return self._set_mode_common(msg.param1, msg.param2)
+
+    def _cmd_arm(self, msg, link_id: int, is_int: bool) -> int:
+        p1, p2 = msg.param1, round(msg.param2)
+        if p1 == 1:
+            return ACCEPTED if self.arm(force=p2 in (_FORCE_ARM, _FORCE_ARM_DISARM)) else FAILED
+        if p1 == 0:
+            return ACCEPTED if self.disarm(force=p2 == _FORCE_ARM_DISARM) else FAILED
+        return UNSUPPORTED
+
+    def _cmd_reposition(self, msg, link_id: int, is_int: bool) -> int:
+        """handle_command_int_do_reposition() (GCS_MAVLink_Rover.cpp)."""
+        change_mode = int(msg.param2) & 1
+        if self.mode != GUIDED and not change_mode:
+            return DENIED
+        if not _valid_latlon(msg.x, msg.y) or (msg.x == 0 and msg.y == 0):
+            return DENIED
+        if msg.frame not in _GLOBAL_FRAMES or not math.isfinite(msg.z) or abs(msg.z) > 1e7:
+            return DENIED
+        if self.mode != GUIDED and not self.set_mode(GUIDED):
+            return FAILED
+        if msg.param1 > 0 and not self._set_desired_speed(msg.param1):
+            return FAILED
+        return ACCEPTED if self._set_destination(self._latlon_ne(msg.x, msg.y)) else FAILED
+
+    def _cmd_change_speed(self, msg, link_id: int, is_int: bool) -> int:
+        if int(msg.param1) not in (0, 1):  # airspeed or groundspeed; climb/descent denied
+            return DENIED
+        return ACCEPTED if self._set_desired_speed(msg.param2) else FAILED
+
+    def _set_desired_speed(self, speed: float) -> bool:
+        """Mode::set_desired_speed(): only while driving to a waypoint (AR_WPNav)."""
+        navigating = (self.mode == GUIDED and self.guided.sub == "wp") or (
+            self.mode in (AUTO, RTL, SMART_RTL) and self.nav.wp_active)
+        if not navigating or speed < 0.05:
+            return False
+        self._speed_override = speed
+        return True
+
+    def _cmd_rtl(self, msg, link_id: int, is_int: bool) -> int:
+        return ACCEPTED if self.set_mode(RTL) else FAILED
+
+    def _cmd_mission_start(self, msg, link_id: int, is_int: bool) -> int:
+        if msg.param1 != 0 or msg.param2 != 0:
+            return DENIED
+        return ACCEPTED if self.set_mode(AUTO) else FAILED
+
+    def _cmd_set_home(self, msg, link_id: int, is_int: bool) -> int:
+        lat, lon = (msg.x / 1e7, msg.y / 1e7) if is_int else (msg.param5, msg.param6)
+        if msg.param1 == 1 or (lat == 0 and lon == 0):
+            lat, lon = self._ne_latlon(self.est.n, self.est.e)
+            self.home = GeoOrigin(lat, lon, self.origin.alt)
+        else:
+            if not _valid_latlon(round(lat * 1e7), round(lon * 1e7)):
+                return DENIED
+            self.home = GeoOrigin(lat, lon, self.origin.alt)
+        self._broadcast(self._home_position())
+        return ACCEPTED
+
+    def _cmd_set_mission_current(self, msg, link_id: int, is_int: bool) -> int:
+        seq = int(msg.param1)
+        if not 0 <= seq < max(self.mission.count(MISSION), 1):
+            return FAILED
+        self._set_mission_current(seq)
+        return ACCEPTED
+
+    def _set_mission_current(self, seq: int) -> None:
+        self._auto_seq = max(seq, 1)
+        if self.mode == AUTO:
+            self._auto_hold_until_us = None
+            self.nav.stop_wp()
+            self._auto_start(self._auto_seq)
+        self._broadcast(self._mission_current())
+
+    def _cmd_request_message(self, msg, link_id: int, is_int: bool) -> int:
+        """REQUEST_MESSAGE: FAILED for ids ArduPilot has no mapping for; data queued after
+        the ACK, or nothing when unavailable."""
+        msg_id = int(msg.param1)
+        if msg_id == 244:  # MESSAGE_INTERVAL for param2's id
+            target = int(msg.param2)
+            self._after_ack.append(mav.MAVLink_message_interval_message(
+                target, self._links[link_id].streams.interval_us(target) or -1))
+            return ACCEPTED
+        if msg_id not in STREAMABLE:
+            return FAILED
+        out = self._make(msg_id)
+        if out is not None:
+            self._after_ack.append(out)
+        return ACCEPTED
+
+    def _cmd_get_home(self, msg, link_id: int, is_int: bool) -> int:
+        self._after_ack.append(self._home_position())
+        return ACCEPTED
+
+    def _cmd_capabilities(self, msg, link_id: int, is_int: bool) -> int:
+        if int(msg.param1) != 1:
+            return UNSUPPORTED
+        self._after_ack.append(self._autopilot_version())
+        return ACCEPTED
+
+    def _cmd_set_interval(self, msg, link_id: int, is_int: bool) -> int:
+        msg_id, interval = int(msg.param1), int(msg.param2)
+        if msg.param3 != 0 or interval < -1:
+            return DENIED
+        if msg_id not in STREAMABLE:
+            return DENIED
+        self._links[link_id].streams.set_interval(msg_id, interval)
+        return ACCEPTED
+
+    def _cmd_get_interval(self, msg, link_id: int, is_int: bool) -> int:
+        msg_id = int(msg.param1)
+        if msg_id not in STREAMABLE:
+            self._after_ack.append(mav.MAVLink_message_interval_message(msg_id, 0))
+            return FAILED
+        iv = self._links[link_id].streams.interval_us(msg_id)
+        self._after_ack.append(mav.MAVLink_message_interval_message(msg_id, iv or -1))
+        return ACCEPTED
+
+    def _on_request_data_stream(self, msg, link_id: int) -> None:
+        """No ack. start_stop 0 -> off, 1 -> req_message_rate; ALL (0) skips PARAMS."""
+        if msg.start_stop not in (0, 1):
+            return
+        rate = float(msg.req_message_rate) if msg.start_stop == 1 else 0.0
+        streams = self._links[link_id].streams
+        groups = list(GROUP_MESSAGES) if msg.req_stream_id == 0 else (
+            [STREAM_IDS[msg.req_stream_id]] if msg.req_stream_id in STREAM_IDS else [])
+        for g in groups:
+            streams.set_group_rate(g, rate)
+
+    # ------------------------------------------------------------------ guided targets
+    def _on_position_target(self, msg, link_id: int) -> None:
+        """handle_set_position_target_local_ned() / _global_int(): silent drops (contract §2)."""
+        if self.mode != GUIDED:
+            return
+        local = msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED"
+        frame = msg.coordinate_frame
+        if local and (not self.position_ready or frame not in _LOCAL_FRAMES):
+            return
+        if not local and frame not in _GLOBAL_FRAMES:
+            return
+        mask = msg.type_mask
+        pos_used = not mask & _POS_IGNORE
+        dest = (self.est.n, self.est.e)
+        if pos_used:
+            if local:
+                dest = self._local_target(frame, msg.x, msg.y)
+            elif _valid_latlon(msg.lat_int, msg.lon_int):
+                dest = self._latlon_ne(msg.lat_int, msg.lon_int)
+            else:
+                return
+        if mask & _ACC_IGNORE == 0:
+            self.send_text(INFO, f"Ignoring {msg.get_type()}; set ACC_IGNORE in mask")
+            return
+        if pos_used:
+            self._set_destination(dest)  # position wins; velocity and yaw are not used
+        else:
+            self._velocity_yaw_target(msg, local and frame in _BODY_FRAMES)
+
+    def _velocity_yaw_target(self, msg, body: bool) -> None:
+        """The no-position branches, in Rover's order; yaw AND yaw rate together do nothing."""
+        mask = msg.type_mask
+        vel_used = not mask & _VEL_IGNORE
+        yaw_used = not mask & _YAW_IGNORE
+        rate_used = not mask & _RATE_IGNORE
+        yaw0 = self.est.psi if body else 0.0
+        speed, heading = 0.0, 0.0
+        if vel_used:
+            speed = min(math.hypot(msg.vx, msg.vy), self._limits().wp_speed)
+            heading = math.atan2(msg.vy, msg.vx) + yaw0
+            if (yaw_used or rate_used) and msg.vx < 0:
+                speed = -speed  # x velocity decides the direction, whatever the frame
+        if yaw_used:
+            heading = msg.yaw + yaw0
+        if yaw_used and rate_used:
+            return
+        if yaw_used or (vel_used and not rate_used):
+            self._guided_heading(heading, speed)
+        elif rate_used:
+            self._guided_rate(msg.yaw_rate, speed)
+
+    def _local_target(self, frame: int, x: float, y: float) -> tuple[float, float]:
+        est = self.est
+        if frame in _BODY_FRAMES:
+            c, s = math.cos(est.psi), math.sin(est.psi)
+            return (est.n + x * c - y * s, est.e + x * s + y * c)
+        if frame == 7:  # LOCAL_OFFSET_NED
+            return (est.n + x, est.e + y)
+        return (x, y)  # LOCAL_NED: from the EKF origin
+
+    def _guided_heading(self, heading: float, speed: float) -> None:
+        g = self.guided
+        self.nav.stop_wp()
+        g.sub, g.heading, g.speed = "heading", wrap_pi(heading), speed
+        g.target_time_us, g.have_target = self.t_us, True
+
+    def _guided_rate(self, rate: float, speed: float) -> None:
+        g = self.guided
+        self.nav.stop_wp()
+        g.sub, g.rate, g.speed = "rate", rate, speed
+        g.target_time_us, g.have_target = self.t_us, True
+
+    def _on_attitude_target(self, msg, link_id: int) -> None:
+        """handle_set_attitude_target(): thrust x WP_SPEED, heading from q or body yaw rate."""
+        if self.mode != GUIDED or msg.type_mask & 0x40:
+            return
+        speed = min(max(msg.thrust, -1.0), 1.0) * self._limits().wp_speed
+        if msg.type_mask & 0x04:
+            w, x, y, z = msg.q
+            self._guided_heading(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)), speed)
+        else:
+            self._guided_rate(msg.body_yaw_rate, speed)
+
+    def _on_mission_item(self, msg, link_id: int) -> None:
+        """MISSION_ITEM(_INT) current=2 is a guided goto, 3 a change-alt; else the protocol."""
+        if msg.current == 3:
+            self._reply(link_id, _mission_ack(msg, 0))
+            return
+        if msg.current != 2:
+            self._on_mission_protocol(msg, link_id)
+            return
+        ok = False
+        if self.mode == GUIDED and msg.frame in _GLOBAL_FRAMES:
+            scale = 1 if msg.get_type() == "MISSION_ITEM_INT" else 1e7
+            lat, lon = round(msg.x * scale), round(msg.y * scale)
+            if _valid_latlon(lat, lon):
+                ok = self._set_destination(self._latlon_ne(lat, lon))
+        self._reply(link_id, _mission_ack(msg, 0 if ok else 1))
+
+    def _on_mission_protocol(self, msg, link_id: int) -> None:
+        if msg.get_type() == "MISSION_SET_CURRENT":
+            if 0 <= msg.seq < max(self.mission.count(MISSION), 1):
+                self._set_mission_current(msg.seq)
+            return
+        for link, reply in self.mission.handle(msg, link_id, self.t_us):
+            self._links[link].out.append(reply)
+        if MISSION in self.mission.changed:
+            self._auto_seq = 1
+        self.mission.changed.clear()
+
+    # ------------------------------------------------------------------ params, misc
+    def _on_param_request_list(self, msg, link_id: int) -> None:
+        pending = self._links[link_id].params_pending
+        pending.clear()
+        pending.extend(range(len(self.params)))
+
+    def _on_param_request_read(self, msg, link_id: int) -> None:
+        name = self.params.name_at(msg.param_index) if msg.param_index >= 0 else msg.param_id
+        if name is not None and name in self.params:
+            self._reply(link_id, self._param_value(name, self.params.index(name)))
+
+    def _on_param_set(self, msg, link_id: int) -> None:
+        name = msg.param_id
+        if self.params.set(name, msg.param_value):
+            self._broadcast(self._param_value(name, 65535))  # ArduPilot: index -1, all links
+
+    def _on_timesync(self, msg, link_id: int) -> None:
+        if msg.tc1 == 0:
+            self._reply(link_id, mav.MAVLink_timesync_message(self.t_us * 1000, msg.ts1))
+
+    def _on_ftp(self, msg, link_id: int) -> None:
+        """MAVFTP: NAK every request (FileNotFound), ACK terminate/reset, so MAVProxy falls
+        back to PARAM_REQUEST_LIST at once."""
+        p = list(msg.payload)
+        seq = (p[0] | (p[1] << 8)) + 1
+        opcode = p[3]
+        reply = [0] * 251
+        reply[0], reply[1], reply[2] = seq & 0xFF, (seq >> 8) & 0xFF, p[2]
+        reply[5] = opcode
+        if opcode in (1, 2):  # TerminateSession, ResetSessions
+            reply[3] = 128
+        else:
+            reply[3], reply[4], reply[12] = 129, 1, 10  # NAK, size 1, FileNotFound
+        self._reply(link_id, mav.MAVLink_file_transfer_protocol_message(
+            0, msg.get_srcSystem(), msg.get_srcComponent(), reply))
+
+    def _on_manual_control(self, msg, link_id: int) -> None:
+        self._note_gcs(msg)
+
+    # ================================================================== telemetry
+    def _telemetry(self) -> None:
+        for link in self._links.values():
+            for msg_id in link.streams.due(self.t_us):
+                out = self._make(msg_id)
+                if out is not None:
+                    link.out.append(out)
+            for _ in range(min(_PARAMS_PER_TICK, len(link.params_pending))):
+                i = link.params_pending.popleft()
+                name = self.params.name_at(i)
+                if name is not None:
+                    link.out.append(self._param_value(name, i))
+
+    def _make(self, msg_id: int) -> mav.MAVLink_message | None:
+        maker = _MAKERS.get(msg_id)
+        return maker(self) if maker is not None else None
+
+    def _estimate(self) -> Estimate:
+        """The EKF view: truth + correlated GPS error, compass error; velocity over ground."""
+        s, d = self.plant.state, self.dist
+        return Estimate(s.n + d.gps_en, s.e + d.gps_ee, self.plant.vn, self.plant.ve,
+                        wrap_2pi(s.psi + d.heading_err))
+
+    def _limits(self) -> NavLimits:
+        return NavLimits.from_params(self.params, self._speed_override)
+
+    def _boot_ms(self) -> int:
+        return (self.t_us // 1000) & 0xFFFFFFFF
+
+    def _ne_latlon(self, n: float, e: float) -> tuple[float, float]:
+        lat, lon = ned_to_latlon(n, e, self.origin.lat, self.origin.lon)
+        return float(lat), float(lon)
+
+    def _latlon_ne(self, lat_e7: int, lon_e7: int) -> tuple[float, float]:
+        n, e = latlon_to_ned(lat_e7 / 1e7, lon_e7 / 1e7, self.origin.lat, self.origin.lon)
+        return float(n), float(e)
+
+    def _home_ne(self) -> tuple[float, float]:
+        return self._latlon_ne(round(self.home.lat * 1e7), round(self.home.lon * 1e7))
+
+    def _item_ne(self, it: MissionItem) -> tuple[float, float]:
+        if it.x == 0 and it.y == 0:
+            return (self.est.n, self.est.e)
+        return self._latlon_ne(it.x, it.y)
+
+    def _home_item(self) -> MissionItem:
+        return MissionItem(0, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, round(self.home.lat * 1e7),
+                           round(self.home.lon * 1e7), self.home.alt, MISSION)
+
+    def _fence_allows(self, dest: tuple[float, float]) -> bool:
+        fence = self.mission.fence
+        for lat, lon, radius in fence.exclusion_circles:
+            cn, ce = self._latlon_ne(round(lat * 1e7), round(lon * 1e7))
+            if math.hypot(dest[0] - cn, dest[1] - ce) < radius:
+                return False
+        for poly in fence.exclusion_polygons:
+            pts = [self._latlon_ne(round(a * 1e7), round(b * 1e7)) for a, b in poly]
+            if _inside(dest, pts):
+                return False
+        return True
+
+    def _heartbeat(self) -> mav.MAVLink_message:
+        m = self.mode
+        base = 1
+        if m in _MANUAL_INPUT or (self.params["STICK_MIXING"] > 0 and m != INITIALISING):
+            base |= 64
+        if m in _AUTOPILOT_MODES:
+            base |= 8
+        if self.armed and m != INITIALISING:
+            base |= 128
+        if self._fs_triggered:
+            status = 5  # CRITICAL
+        elif m == INITIALISING:
+            status = 2
+        elif m == HOLD:
+            status = 3  # STANDBY
+        else:
+            status = 4  # ACTIVE
+        mav_type = 11 if int(self.params["FRAME_CLASS"]) == 2 else 10
+        return mav.MAVLink_heartbeat_message(mav_type, 3, base, m, status, 3)
+
+    def _sys_status(self) -> mav.MAVLink_message:
+        present = _GYRO | _ACCEL | _MAG | _BARO | _GPS | _MOTORS | _AHRS | _LOGGING | _BATTERY \
+            | _PREARM | _FENCE
+        enabled = present & ~_FENCE
+        if self.params["FENCE_ENABLE"] >= 1:
+            enabled |= _FENCE
+        health = present
+        if not self.position_ready:
+            health &= ~(_GPS | _AHRS)
+        if self._arming_problem():
+            health &= ~_PREARM
+        return mav.MAVLink_sys_status_message(present, enabled, health, 100, 12600, 0, 100,
+                                              0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+    def _global_position_int(self) -> mav.MAVLink_message:
+        est = self.est
+        lat, lon = self._ne_latlon(est.n, est.e)
+        alt_mm = round(self.origin.alt * 1000)
+        return mav.MAVLink_global_position_int_message(
+            self._boot_ms(), round(lat * 1e7), round(lon * 1e7), alt_mm,
+            alt_mm - round(self.home.alt * 1000), _i16(est.vn * 100), _i16(est.ve * 100), 0,
+            round(math.degrees(est.psi) * 100) % 36000)
+
+    def _local_position_ned(self) -> mav.MAVLink_message | None:
+        if not self.position_ready:
+            return None  # no relative position yet: ArduPilot sends nothing
+        est = self.est
+        return mav.MAVLink_local_position_ned_message(self._boot_ms(), est.n, est.e, 0.0,
+                                                      est.vn, est.ve, 0.0)
+
+    def _attitude(self) -> mav.MAVLink_message:
+        return mav.MAVLink_attitude_message(self._boot_ms(), 0.0, 0.0, wrap_pi(self.est.psi),
+                                            0.0, 0.0, self.plant.state.r)
+
+    def _vfr_hud(self) -> mav.MAVLink_message:
+        est = self.est
+        gs = est.speed
+        throttle = min(round(abs(self.nav.u_des) / self.config.plant.u_max_m_s * 100), 100)
+        return mav.MAVLink_vfr_hud_message(gs, gs, round(math.degrees(est.psi)) % 360,
+                                           throttle, self.origin.alt, 0.0)
+
+    def _gps_raw_int(self) -> mav.MAVLink_message:
+        d = self.dist
+        n, e = self._gps_pos[0] + d.gps_en + d.gps_wn, self._gps_pos[1] + d.gps_ee + d.gps_we
+        lat, lon = self._ne_latlon(n, e)
+        vn, ve = self.plant.vn + d.vel_wn, self.plant.ve + d.vel_we
+        speed = math.hypot(vn, ve)
+        cog = round(math.degrees(math.atan2(ve, vn)) * 100) % 36000 if speed > 0.1 else 0
+        ready = self.position_ready
+        sigma = d.cfg.gps_sigma_m if d.cfg is not None else 0.0
+        return mav.MAVLink_gps_raw_int_message(
+            self.t_us, 3 if ready else 1, round(lat * 1e7), round(lon * 1e7),
+            round(self.origin.alt * 1000), 121, 200, round(speed * 100), cog,
+            10 if ready else 0, 0, round(max(sigma, 0.3) * 1000), 500, 50, 0, 0)
+
+    def _home_position(self) -> mav.MAVLink_message:
+        hn, he = self._home_ne()
+        return mav.MAVLink_home_position_message(
+            round(self.home.lat * 1e7), round(self.home.lon * 1e7), round(self.home.alt * 1000),
+            hn, he, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.t_us)
+
+    def _gps_global_origin(self) -> mav.MAVLink_message:
+        return mav.MAVLink_gps_global_origin_message(
+            round(self.origin.lat * 1e7), round(self.origin.lon * 1e7),
+            round(self.origin.alt * 1000), self.t_us)
+
+    def _position_target(self) -> mav.MAVLink_message | None:
+        loc = self._desired_location()
+        if loc is None:
+            return None
+        lat, lon = self._ne_latlon(*loc)
+        return mav.MAVLink_position_target_global_int_message(
+            self._boot_ms(), 0, _TARGET_TYPE_MASK, round(lat * 1e7), round(lon * 1e7),
+            self.origin.alt, 0, 0, 0, 0, 0, 0, 0, 0)
+
+    def _nav_controller_output(self) -> mav.MAVLink_message | None:
+        if self.mode not in _AUTOPILOT_MODES:
+            return None
+        nav = self.nav
+        return mav.MAVLink_nav_controller_output_message(
+            0.0, 0.0, _i16(math.degrees(nav.nav_bearing)), _i16(math.degrees(nav.wp_bearing)),
+            min(round(nav.wp_dist), 65535), 0.0, 0.0, nav.xtrack)
+
+    def _mission_current(self) -> mav.MAVLink_message:
+        count = self.mission.count(MISSION)
+        state = 1 if count <= 1 else (3 if self.mode == AUTO else 2)
+        return mav.MAVLink_mission_current_message(
+            self._auto_seq if count > 1 else 0, max(count - 1, 0), state,
+            1 if self.mode == AUTO else 2)
+
+    def _servo_output_raw(self) -> mav.MAVLink_message:
+        steer, thr = self._outputs()
+        return mav.MAVLink_servo_output_raw_message(
+            self.t_us & 0xFFFFFFFF, 0, 1500 + round(500 * steer), 0, 1500 + round(500 * thr),
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+    def _rc_channels(self) -> mav.MAVLink_message:
+        return mav.MAVLink_rc_channels_message(self._boot_ms(), 0, *([65535] * 18), 255)
+
+    def _rc_channels_scaled(self) -> mav.MAVLink_message:
+        steer, thr = self._outputs()
+        return mav.MAVLink_rc_channels_scaled_message(
+            self._boot_ms(), 0, round(10000 * steer), -1, round(10000 * thr), -1, -1, -1, -1,
+            -1, 255)
+
+    def _outputs(self) -> tuple[float, float]:
+        """Normalised steering and throttle (-1..1) as the motors library would show them."""
+        if not self.armed:
+            return 0.0, 0.0
+        r_max = math.radians(self.config.plant.r_max_deg_s)
+        steer = max(-1.0, min(1.0, self.nav.r_des / r_max))
+        thr = max(-1.0, min(1.0, self.nav.u_des / self.config.plant.u_max_m_s))
+        return steer, thr
+
+    def _system_time(self) -> mav.MAVLink_message:
+        return mav.MAVLink_system_time_message(_UNIX_EPOCH_US + self.t_us, self._boot_ms())
+
+    def _ekf_status(self) -> mav.MAVLink_message:
+        flags = 0x33F if self.position_ready else 0x1
+        return mav.MAVLink_ekf_status_report_message(flags, 0.01, 0.01, 0.01, 0.01, 0.0, 0.0)
+
+    def _fence_status(self) -> mav.MAVLink_message | None:
+        if self.params["FENCE_ENABLE"] < 1:
+            return None
+        return mav.MAVLink_fence_status_message(0, 0, 0, 0, 0)
+
+    def _extended_sys_state(self) -> mav.MAVLink_message:
+        return mav.MAVLink_extended_sys_state_message(0, 0)
+
+    def _battery_status(self) -> mav.MAVLink_message:
+        return mav.MAVLink_battery_status_message(
+            0, 0, 0, 32767, [12600] + [65535] * 9, 0, -1, -1, 100, 0, 0, [0] * 4, 0, 0)
+
+    def _autopilot_version(self) -> mav.MAVLink_message:
+        return mav.MAVLink_autopilot_version_message(
+            _CAPABILITIES, _FW_VERSION, 0, 0, 0, list(b"usvmock0"), [0] * 8, [0] * 8, 0, 0,
+            self.sysid, [0] * 18)
+
+    def _param_value(self, name: str, index: int) -> mav.MAVLink_message:
+        return mav.MAVLink_param_value_message(name.encode(), self.params[name],
+                                               self.params.type_of(name), len(self.params), index)
+
+
+def _mission_ack(msg, result: int) -> mav.MAVLink_message:
+    return mav.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result,
+                                           getattr(msg, "mission_type", 0))
+
+
+def _valid_latlon(lat_e7: int, lon_e7: int) -> bool:
+    return abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000
+
+
+def _i16(v: float) -> int:
+    return max(-32768, min(32767, round(v)))
+
+
+def _inside(p: tuple[float, float], poly: list[tuple[float, float]]) -> bool:
+    """Even-odd point-in-polygon (a handful of fence vertices; plain Python is enough)."""
+    inside = False
+    x, y = p
+    j = len(poly) - 1
+    for i in range(len(poly)):
+        xi, yi = poly[i]
+        xj, yj = poly[j]
+        if (yi > y) != (yj > y) and x < (xj - xi) * (y - yi) / (yj - yi) + xi:
+            inside = not inside
+        j = i
+    return inside
+
+
+_HANDLERS: dict[str, Callable[[Autopilot, mav.MAVLink_message, int], None]] = {
+    "HEARTBEAT": Autopilot._on_heartbeat,
+    "MANUAL_CONTROL": Autopilot._on_manual_control,
+    "RC_CHANNELS_OVERRIDE": Autopilot._on_manual_control,
+    "COMMAND_LONG": Autopilot._on_command,
+    "COMMAND_INT": Autopilot._on_command,
+    "SET_MODE": Autopilot._on_set_mode,
+    "REQUEST_DATA_STREAM": Autopilot._on_request_data_stream,
+    "SET_POSITION_TARGET_LOCAL_NED": Autopilot._on_position_target,
+    "SET_POSITION_TARGET_GLOBAL_INT": Autopilot._on_position_target,
+    "SET_ATTITUDE_TARGET": Autopilot._on_attitude_target,
+    "MISSION_ITEM_INT": Autopilot._on_mission_item,
+    "MISSION_ITEM": Autopilot._on_mission_item,
+    "MISSION_COUNT": Autopilot._on_mission_protocol,
+    "MISSION_REQUEST_LIST": Autopilot._on_mission_protocol,
+    "MISSION_REQUEST_INT": Autopilot._on_mission_protocol,
+    "MISSION_REQUEST": Autopilot._on_mission_protocol,
+    "MISSION_CLEAR_ALL": Autopilot._on_mission_protocol,
+    "MISSION_ACK": Autopilot._on_mission_protocol,
+    "MISSION_SET_CURRENT": Autopilot._on_mission_protocol,
+    "PARAM_REQUEST_LIST": Autopilot._on_param_request_list,
+    "PARAM_REQUEST_READ": Autopilot._on_param_request_read,
+    "PARAM_SET": Autopilot._on_param_set,
+    "TIMESYNC": Autopilot._on_timesync,
+    "FILE_TRANSFER_PROTOCOL": Autopilot._on_ftp,
+}
+
+_COMMANDS: dict[int, Callable[[Autopilot, mav.MAVLink_message, int, bool], int]] = {
+    _CMD["DO_SET_MODE"]: Autopilot._cmd_do_set_mode,
+    _CMD["COMPONENT_ARM_DISARM"]: Autopilot._cmd_arm,
+    _CMD["DO_REPOSITION"]: Autopilot._cmd_reposition,
+    _CMD["DO_CHANGE_SPEED"]: Autopilot._cmd_change_speed,
+    _CMD["NAV_RETURN_TO_LAUNCH"]: Autopilot._cmd_rtl,
+    _CMD["MISSION_START"]: Autopilot._cmd_mission_start,
+    _CMD["DO_SET_HOME"]: Autopilot._cmd_set_home,
+    _CMD["DO_SET_MISSION_CURRENT"]: Autopilot._cmd_set_mission_current,
+    _CMD["REQUEST_MESSAGE"]: Autopilot._cmd_request_message,
+    _CMD["GET_HOME_POSITION"]: Autopilot._cmd_get_home,
+    _CMD["REQUEST_AUTOPILOT_CAPABILITIES"]: Autopilot._cmd_capabilities,
+    _CMD["SET_MESSAGE_INTERVAL"]: Autopilot._cmd_set_interval,
+    _CMD["GET_MESSAGE_INTERVAL"]: Autopilot._cmd_get_interval,
+}
+
+_MAKERS: dict[int, Callable[[Autopilot], mav.MAVLink_message | None]] = {
+    0: Autopilot._heartbeat,
+    1: Autopilot._sys_status,
+    2: Autopilot._system_time,
+    24: Autopilot._gps_raw_int,
+    30: Autopilot._attitude,
+    32: Autopilot._local_position_ned,
+    33: Autopilot._global_position_int,
+    34: Autopilot._rc_channels_scaled,
+    36: Autopilot._servo_output_raw,
+    42: Autopilot._mission_current,
+    49: Autopilot._gps_global_origin,
+    62: Autopilot._nav_controller_output,
+    65: Autopilot._rc_channels,
+    74: Autopilot._vfr_hud,
+    87: Autopilot._position_target,
+    147: Autopilot._battery_status,
+    148: Autopilot._autopilot_version,
+    162: Autopilot._fence_status,
+    193: Autopilot._ekf_status,
+    242: Autopilot._home_position,
+    245: Autopilot._extended_sys_state,
+}

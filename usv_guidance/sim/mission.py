@@ -1,0 +1,252 @@
+"""Server side of the MAVLink mission protocol, for missions, fences and rally points.
+
+Upload: MISSION_COUNT -> MISSION_REQUEST_INT(0..n-1) -> MISSION_ITEM_INT... -> MISSION_ACK.
+Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then an item per MISSION_REQUEST(_INT).
+MISSION_CLEAR_ALL clears one type (or all, type 255). Like ArduPilot, item 0 of the mission is
+home: whatever was uploaded there, a download returns the current home. A stalled upload is
+re-requested every second and cancelled after 8 s (MissionItemProtocol.cpp ``update()``).
+
+Fence items (MAV_MISSION_TYPE_FENCE) are checked as AC_PolyFence_loader does: every vertex of a
+polygon carries the vertex count in param1, circles carry the radius; a broken structure fails
+the upload with MAV_MISSION_ERROR. :meth:`MissionStore.fence_shapes` gives the parsed shapes.
+
+Sans-I/O: every handler returns the replies for the link that asked; the caller sends them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+__all__ = ["MissionItem", "MissionStore", "FenceShapes", "MISSION", "FENCE", "RALLY"]
+
+MISSION, FENCE, RALLY, ALL = 0, 1, 2, 255
+_TYPES = (MISSION, FENCE, RALLY)
+
+# MAV_MISSION_RESULT
+ACCEPTED, ERROR, UNSUPPORTED_FRAME, UNSUPPORTED, NO_SPACE, INVALID = 0, 1, 2, 3, 4, 5
+INVALID_SEQUENCE, DENIED, OPERATION_CANCELLED = 13, 14, 15
+
+_FENCE_RETURN, _POLY_INC, _POLY_EXC, _CIRC_INC, _CIRC_EXC = 5000, 5001, 5002, 5003, 5004
+_FENCE_CMDS = {_FENCE_RETURN, _POLY_INC, _POLY_EXC, _CIRC_INC, _CIRC_EXC}
+_RALLY_CMDS = {5100}
+_GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
+_MAX_ITEMS = 700
+_RESEND_US = 1_000_000
+_UPLOAD_TIMEOUT_US = 8_000_000
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One stored item in MISSION_ITEM_INT form (x, y degE7 for global frames)."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int
+
+    @classmethod
+    def from_msg(cls, msg: mav.MAVLink_message) -> MissionItem:
+        """From MISSION_ITEM_INT, or MISSION_ITEM (float degrees, converted)."""
+        x, y = msg.x, msg.y
+        if msg.get_type() == "MISSION_ITEM" and msg.frame in _GLOBAL_FRAMES:
+            x, y = round(x * 1e7), round(y * 1e7)
+        return cls(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1,
+                   msg.param2, msg.param3, msg.param4, int(x), int(y), float(msg.z),
+                   msg.mission_type)
+
+    def to_msg(self, target: tuple[int, int], as_int: bool = True) -> mav.MAVLink_message:
+        x: float = self.x
+        y: float = self.y
+        cls = mav.MAVLink_mission_item_int_message
+        if not as_int:
+            cls = mav.MAVLink_mission_item_message
+            if self.frame in _GLOBAL_FRAMES:
+                x, y = self.x / 1e7, self.y / 1e7
+        return cls(target[0], target[1], self.seq, self.frame, self.command, self.current,
+                   self.autocontinue, self.param1, self.param2, self.param3, self.param4, x, y,
+                   self.z, self.mission_type)
+
+
+@dataclass(frozen=True)
+class FenceShapes:
+    """Parsed fence: polygons as lists of (lat, lon) degrees, circles as (lat, lon, radius m)."""
+
+    exclusion_polygons: tuple[tuple[tuple[float, float], ...], ...] = ()
+    inclusion_polygons: tuple[tuple[tuple[float, float], ...], ...] = ()
+    exclusion_circles: tuple[tuple[float, float, float], ...] = ()
+    inclusion_circles: tuple[tuple[float, float, float], ...] = ()
+
+
+@dataclass
+class _Upload:
+    mission_type: int
+    count: int
+    link: int
+    peer: tuple[int, int]
+    items: list[MissionItem]
+    last_request_us: int
+    last_item_us: int
+
+
+Reply = tuple[int, mav.MAVLink_message]  # (link id, message)
+
+
+class MissionStore:
+    """Stored items per mission type and the upload state machine."""
+
+    def __init__(self, home_item: Callable[[], MissionItem]) -> None:
+        self._items: dict[int, list[MissionItem]] = {t: [] for t in _TYPES}
+        self._upload: _Upload | None = None
+        self._home_item = home_item
+        self.fence = FenceShapes()
+        self.changed: set[int] = set()  # types changed since the caller last looked
+
+    def items(self, mission_type: int) -> list[MissionItem]:
+        """Stored items; the mission's item 0 is home."""
+        items = list(self._items[mission_type])
+        if mission_type == MISSION and items:
+            items[0] = replace(self._home_item(), seq=0)
+        return items
+
+    def count(self, mission_type: int) -> int:
+        return len(self._items[mission_type])
+
+    # ------------------------------------------------------------------ protocol
+    def handle(self, msg: mav.MAVLink_message, link: int, now_us: int) -> list[Reply]:
+        """Handle one mission-protocol message; returns the replies."""
+        kind = msg.get_type()
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        mtype = getattr(msg, "mission_type", MISSION)
+        if kind != "MISSION_SET_CURRENT" and mtype not in _TYPES and not (
+            kind == "MISSION_CLEAR_ALL" and mtype == ALL
+        ):
+            return [(link, _ack(peer, UNSUPPORTED, mtype))]
+        if kind == "MISSION_COUNT":
+            return self._start_upload(msg, link, peer, now_us)
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            return self._receive_item(msg, link, peer, now_us)
+        if kind == "MISSION_REQUEST_LIST":
+            return [(link, mav.MAVLink_mission_count_message(peer[0], peer[1],
+                                                             self.count(mtype), mtype))]
+        if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            items = self.items(mtype)
+            if not 0 <= msg.seq < len(items):
+                return [(link, _ack(peer, INVALID_SEQUENCE, mtype))]
+            return [(link, items[msg.seq].to_msg(peer, as_int=kind == "MISSION_REQUEST_INT"))]
+        if kind == "MISSION_CLEAR_ALL":
+            for t in _TYPES if mtype == ALL else (mtype,):
+                self._store(t, [])
+            return [(link, _ack(peer, ACCEPTED, mtype))]
+        return []  # MISSION_ACK from a downloading GCS: nothing to do
+
+    def update(self, now_us: int) -> list[Reply]:
+        """Re-request a stalled upload item, or cancel the upload after 8 s of silence."""
+        up = self._upload
+        if up is None:
+            return []
+        if now_us - up.last_item_us > _UPLOAD_TIMEOUT_US:
+            self._upload = None
+            return [(up.link, _ack(up.peer, OPERATION_CANCELLED, up.mission_type))]
+        if now_us - up.last_request_us > _RESEND_US:
+            up.last_request_us = now_us
+            return [(up.link, _request(up))]
+        return []
+
+    def _start_upload(self, msg, link: int, peer: tuple[int, int], now_us: int) -> list[Reply]:
+        mtype = msg.mission_type
+        if msg.count > _MAX_ITEMS:
+            return [(link, _ack(peer, NO_SPACE, mtype))]
+        if msg.count == 0:
+            self._upload = None
+            self._store(mtype, [])
+            return [(link, _ack(peer, ACCEPTED, mtype))]
+        self._upload = _Upload(mtype, msg.count, link, peer, [], now_us, now_us)
+        return [(link, _request(self._upload))]
+
+    def _receive_item(self, msg, link: int, peer: tuple[int, int], now_us: int) -> list[Reply]:
+        up = self._upload
+        if msg.current in (2, 3):
+            return []  # guided / change-alt requests are the autopilot's, not ours
+        if up is None or up.mission_type != msg.mission_type:
+            return [(link, _ack(peer, DENIED if up else ERROR, msg.mission_type))]
+        if msg.seq != len(up.items):
+            return [(link, _request(up))]  # out of order: ask again for the one we need
+        item = MissionItem.from_msg(msg)
+        problem = _check_item(item)
+        if problem != ACCEPTED:
+            self._upload = None
+            return [(link, _ack(peer, problem, item.mission_type))]
+        up.items.append(item)
+        up.last_item_us = up.last_request_us = now_us
+        if len(up.items) < up.count:
+            return [(link, _request(up))]
+        self._upload = None
+        if up.mission_type == FENCE:
+            shapes = parse_fence(up.items)
+            if shapes is None:
+                return [(link, _ack(peer, ERROR, FENCE))]
+        self._store(up.mission_type, up.items)
+        return [(link, _ack(peer, ACCEPTED, up.mission_type))]
+
+    def _store(self, mission_type: int, items: list[MissionItem]) -> None:
+        self._items[mission_type] = list(items)
+        if mission_type == FENCE:
+            self.fence = parse_fence(items) or FenceShapes()
+        self.changed.add(mission_type)
+
+
+def _check_item(item: MissionItem) -> int:
+    if item.mission_type == FENCE:
+        if item.command not in _FENCE_CMDS:
+            return UNSUPPORTED
+        return ACCEPTED if item.frame in _GLOBAL_FRAMES else UNSUPPORTED_FRAME
+    if item.mission_type == RALLY:
+        return ACCEPTED if item.command in _RALLY_CMDS else UNSUPPORTED
+    return ACCEPTED
+
+
+def parse_fence(items: list[MissionItem]) -> FenceShapes | None:
+    """Group fence items into shapes; None when a polygon's vertex count is inconsistent."""
+    shapes: dict[int, list] = {_POLY_INC: [], _POLY_EXC: [], _CIRC_INC: [], _CIRC_EXC: []}
+    i = 0
+    while i < len(items):
+        it = items[i]
+        if it.command in (_CIRC_INC, _CIRC_EXC):
+            if it.param1 <= 0:
+                return None
+            shapes[it.command].append((it.x / 1e7, it.y / 1e7, float(it.param1)))
+            i += 1
+        elif it.command in (_POLY_INC, _POLY_EXC):
+            n = int(it.param1)
+            group = items[i:i + n]
+            if n < 3 or len(group) < n or any(
+                g.command != it.command or int(g.param1) != n for g in group
+            ):
+                return None
+            shapes[it.command].append(tuple((g.x / 1e7, g.y / 1e7) for g in group))
+            i += n
+        else:
+            i += 1  # return point
+    return FenceShapes(tuple(shapes[_POLY_EXC]), tuple(shapes[_POLY_INC]),
+                       tuple(shapes[_CIRC_EXC]), tuple(shapes[_CIRC_INC]))
+
+
+def _ack(peer: tuple[int, int], result: int, mission_type: int) -> mav.MAVLink_message:
+    return mav.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type)
+
+
+def _request(up: _Upload) -> mav.MAVLink_message:
+    return mav.MAVLink_mission_request_int_message(up.peer[0], up.peer[1], len(up.items),
+                                                   up.mission_type)

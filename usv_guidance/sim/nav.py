@@ -1,0 +1,245 @@
+"""Rover's navigation controllers as the mock emulates them (usv-dynamics.md 6.3).
+
+* GUIDED/AUTO/RTL waypoints: AR_WPNav "position-controller input shaping" — a shaped target
+  slides to the destination at <= WP_SPEED with accel ATC_ACCEL_MAX, AR_PosControl tracks it
+  (sqrt-P on position, P on velocity), and the result is split into a desired forward speed
+  (floored while a turn is needed) and a turn rate from lateral acceleration.
+* Loiter (mode_loiter.cpp): drift inside LOIT_RADIUS, else drive back (reversing with
+  LOIT_TYPE 0 when the point is behind) at a speed proportional to the distance.
+* Heading-and-speed, turn-rate-and-speed and stop: GUIDED's velocity/heading sub-modes.
+
+Every controller writes ``u_des`` (m/s) and ``r_des`` (rad/s), slew-limited like
+AR_AttitudeControl: speed at ATC_ACCEL_MAX, turn rate at ATC_STR_ACC_MAX, lateral G at
+ATC_TURN_MAX_G. Inputs are the autopilot's own (EKF) view of the boat, never the truth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .dynamics import G, wrap_pi
+from .params import ParamTable
+
+__all__ = ["Navigator", "NavLimits", "Estimate", "sqrt_controller"]
+
+_HALF_PI = 0.5 * math.pi
+
+
+@dataclass(frozen=True)
+class NavLimits:
+    """The parameters the controllers read, snapshotted from the table once per tick."""
+
+    wp_speed: float
+    wp_radius: float
+    accel: float
+    pos_p: float
+    vel_p: float
+    turn_g: float
+    turn_radius: float
+    ang_p: float
+    rat_max: float
+    acc_max: float
+    loit_radius: float
+    loit_gain: float
+    loit_type: int
+
+    @classmethod
+    def from_params(cls, p: ParamTable, speed_override: float | None = None) -> NavLimits:
+        accel = p["ATC_ACCEL_MAX"]
+        if p["WP_ACCEL"] > 0:
+            accel = min(accel, p["WP_ACCEL"])
+        return cls(
+            wp_speed=speed_override if speed_override is not None else p["WP_SPEED"],
+            wp_radius=p["WP_RADIUS"],
+            accel=max(accel, 1e-3),
+            pos_p=p["PSC_POS_P"],
+            vel_p=p["PSC_VEL_P"],
+            turn_g=p["ATC_TURN_MAX_G"],
+            turn_radius=max(p["TURN_RADIUS"], 1e-3),
+            ang_p=p["ATC_STR_ANG_P"],
+            rat_max=math.radians(p["ATC_STR_RAT_MAX"]),
+            acc_max=math.radians(p["ATC_STR_ACC_MAX"]),
+            loit_radius=p["LOIT_RADIUS"],
+            loit_gain=p["LOIT_SPEED_GAIN"],
+            loit_type=int(p["LOIT_TYPE"]),
+        )
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The autopilot's (EKF) view: position m, velocity over ground m/s (NED), heading rad."""
+
+    n: float
+    e: float
+    vn: float
+    ve: float
+    psi: float
+
+    @property
+    def speed(self) -> float:
+        return math.hypot(self.vn, self.ve)
+
+
+def sqrt_controller(error: float, p: float, accel: float) -> float:
+    """AP_Math's sqrt controller: linear near zero, constant-deceleration far away."""
+    if accel <= 0 or p <= 0:
+        return error * p
+    linear = accel / (p * p)
+    mag = abs(error)
+    v = p * mag if mag <= linear else math.sqrt(2.0 * accel * (mag - 0.5 * linear))
+    return math.copysign(v, error)
+
+
+def _slew(value: float, target: float, step: float) -> float:
+    return min(max(target, value - step), value + step)
+
+
+class Navigator:
+    """Controller state carried across ticks: the shaped target and the last outputs."""
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.u_des = 0.0
+        self.r_des = 0.0
+        self.dest: tuple[float, float] | None = None
+        self._pt = (0.0, 0.0)  # shaped target position
+        self._s = 0.0  # shaped target speed along its direction
+        self.wp_active = False
+        # reporting (NAV_CONTROLLER_OUTPUT)
+        self.wp_dist = 0.0
+        self.wp_bearing = 0.0
+        self.nav_bearing = 0.0
+        self.xtrack = 0.0
+
+    # ------------------------------------------------------------------ waypoints
+    def set_destination(self, dest: tuple[float, float], est: Estimate, lim: NavLimits) -> None:
+        """New destination; the shaped target starts at the stopping point unless already active."""
+        if not self.wp_active:
+            self._pt = self.stopping_point(est, lim)
+            dn, de = dest[0] - self._pt[0], dest[1] - self._pt[1]
+            d = math.hypot(dn, de)
+            self._s = max(0.0, (est.vn * dn + est.ve * de) / d) if d > 1e-9 else 0.0
+        self.dest = dest
+        self.wp_active = True
+
+    def stop_wp(self) -> None:
+        self.wp_active = False
+
+    @property
+    def shaped_target(self) -> tuple[float, float]:
+        return self._pt
+
+    def update_wp(self, est: Estimate, lim: NavLimits) -> bool:
+        """One tick toward ``dest``; True once reached (target on it, boat within WP_RADIUS)."""
+        assert self.dest is not None
+        dt = self.dt
+        dn_, de_ = self.dest
+        tn, te = self._pt
+        dn, de = dn_ - tn, de_ - te
+        d = math.hypot(dn, de)
+        vtn = vte = 0.0
+        if d > 1e-9:
+            s_allowed = min(lim.wp_speed, math.sqrt(2.0 * lim.accel * d))
+            self._s = max(0.0, _slew(self._s, s_allowed, lim.accel * dt))
+            step = self._s * dt
+            if step >= d:
+                tn, te, self._s = dn_, de_, 0.0
+            else:
+                tn += dn / d * step
+                te += de / d * step
+                vtn, vte = dn / d * self._s, de / d * self._s
+        else:
+            tn, te, self._s = dn_, de_, 0.0
+        self._pt = (tn, te)
+        # position controller
+        en, ee = tn - est.n, te - est.e
+        e = math.hypot(en, ee)
+        vcn, vce = vtn, vte
+        if e > 1e-9:
+            v = sqrt_controller(e, lim.pos_p, lim.accel)
+            vcn += en / e * v
+            vce += ee / e * v
+        vc = math.hypot(vcn, vce)
+        if vc > lim.wp_speed > 0:
+            vcn *= lim.wp_speed / vc
+            vce *= lim.wp_speed / vc
+            vc = lim.wp_speed
+        acn = lim.vel_p * (vcn - est.vn)
+        ace = lim.vel_p * (vce - est.ve)
+        c, s = math.cos(est.psi), math.sin(est.psi)
+        u_fwd = vcn * c + vce * s
+        floor = min(vc, math.sqrt(0.5 * lim.turn_g * G * lim.turn_radius))
+        self.u_des = _slew(self.u_des, max(floor, u_fwd), lim.accel * dt)
+        lat = -acn * s + ace * c
+        self._turn(lat / max(abs(self.u_des), 1.0), est.speed, lim)
+        # reporting
+        bn, be = dn_ - est.n, de_ - est.e
+        self.wp_dist = math.hypot(bn, be)
+        self.wp_bearing = math.atan2(be, bn)
+        self.nav_bearing = math.atan2(vce, vcn) if vc > 1e-6 else self.wp_bearing
+        self.xtrack = 0.0
+        return math.hypot(dn_ - tn, de_ - te) < 0.01 and self.wp_dist < lim.wp_radius
+
+    def stopping_point(self, est: Estimate, lim: NavLimits) -> tuple[float, float]:
+        """Current position plus the braking distance along the velocity."""
+        v = est.speed
+        if v < 1e-6:
+            return (est.n, est.e)
+        dist = v * v / (2.0 * lim.accel)
+        return (est.n + est.vn / v * dist, est.e + est.ve / v * dist)
+
+    # ------------------------------------------------------------------ other sub-modes
+    def update_loiter(self, point: tuple[float, float], est: Estimate, lim: NavLimits) -> None:
+        """mode_loiter.cpp: drift inside LOIT_RADIUS, drive back outside it."""
+        dn, de = point[0] - est.n, point[1] - est.e
+        d = math.hypot(dn, de)
+        self.wp_dist = d
+        if d <= lim.loit_radius:
+            self.u_des = _slew(self.u_des, 0.0, lim.accel * self.dt)
+            self._turn(0.0, est.speed, lim)
+            return
+        bearing = math.atan2(de, dn)
+        self.wp_bearing = self.nav_bearing = bearing
+        err = wrap_pi(bearing - est.psi)
+        speed = min(lim.loit_gain * (d - lim.loit_radius), lim.wp_speed)
+        reverse = lim.loit_type == 2 or (lim.loit_type == 0 and abs(err) > _HALF_PI)
+        if reverse:
+            err = wrap_pi(bearing + math.pi - est.psi)
+            speed = -speed
+        speed *= 1.0 - 0.5 * min(abs(err) / _HALF_PI, 1.0)
+        self.u_des = _slew(self.u_des, speed, lim.accel * self.dt)
+        self._heading(err, est.speed, lim)
+
+    def update_heading(self, heading: float, speed: float, est: Estimate, lim: NavLimits) -> None:
+        """Heading-and-speed: heading P controller, speed slew."""
+        self.nav_bearing = heading
+        self.u_des = _slew(self.u_des, speed, lim.accel * self.dt)
+        self._heading(wrap_pi(heading - est.psi), est.speed, lim)
+
+    def update_rate(self, rate: float, speed: float, est: Estimate, lim: NavLimits) -> None:
+        """Turn-rate-and-speed."""
+        self.u_des = _slew(self.u_des, speed, lim.accel * self.dt)
+        self._turn(rate, est.speed, lim)
+
+    def update_stop(self, est: Estimate, lim: NavLimits) -> None:
+        """Brake to a stop, no steering."""
+        self.u_des = _slew(self.u_des, 0.0, lim.accel * self.dt)
+        self._turn(0.0, est.speed, lim)
+
+    def idle(self) -> None:
+        """Motors off (HOLD, disarmed, manual modes without a pilot): outputs zero at once."""
+        self.u_des = 0.0
+        self.r_des = 0.0
+
+    # ------------------------------------------------------------------ turn-rate chain
+    def _heading(self, err: float, speed: float, lim: NavLimits) -> None:
+        rate = lim.ang_p * err
+        cap = math.sqrt(2.0 * abs(err) * lim.acc_max)
+        self._turn(min(max(rate, -cap), cap), speed, lim)
+
+    def _turn(self, rate: float, speed: float, lim: NavLimits) -> None:
+        g_lim = max(lim.turn_g * G / max(speed, 1.0), math.radians(1.0))
+        rate = min(max(rate, -g_lim), g_lim)
+        rate = min(max(rate, -lim.rat_max), lim.rat_max)
+        self.r_des = _slew(self.r_des, rate, lim.acc_max * self.dt)
