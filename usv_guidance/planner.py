@@ -189,6 +189,7 @@ def make_planner(
             config,
             escape=replace(config.escape, remember_minima=False, line_of_sight=False),
             safety=replace(config.safety, enabled=False),
+            pso=replace(config.pso, weights=replace(config.pso.weights, w_g=0.0)),
         )
         return ImprovedPlanner(cfg, obstacles, goal, seed=seed, name="improved-paper")
     if name == "traditional":

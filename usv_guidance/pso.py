@@ -44,6 +44,7 @@ class EscapeWeights:
     reward: float = field(default=1.0, metadata={"min": 0.0})  # lambda
     potential_scale: float = field(default=1e5, metadata={"min": 0.0, "min_exclusive": True})
     distance_ratio: float = field(default=1.5, metadata={"min": 0.0})
+    w_g: float = field(default=0.0, metadata={"min": 0.0})  # detour term, not in the paper
 
 
 @dataclass(frozen=True)
@@ -182,7 +183,8 @@ def virtual_target_cost(
     particles that pass step 5's filters (potential below the minimum's, force not pointing back
     at the minimum). A particle inside an obstacle grown by ``margin_m`` is infeasible, and so,
     with ``line_of_sight``, is one the vessel cannot see from the minimum (an improvement on the
-    paper: a target behind an obstacle draws the vessel into it). ``extra_potential`` adds a
+    paper: a target behind an obstacle draws the vessel into it); ``weights.w_g`` > 0 adds the
+    detour length via the particle (another improvement). ``extra_potential`` adds a
     field (potential (P,), force (P, 2)), e.g. the remembered minima. -> (P,).
     """
     p = np.asarray(points, dtype=float)
@@ -203,6 +205,12 @@ def virtual_target_cost(
         - weights.w_a * (1.0 - cos)
     )
     val = val - weights.reward * ((u_p < u_min) & (cos < 0.0))
+    if weights.w_g:
+        # Improvement: the length of the detour via the particle, in units of rho0, so the
+        # target leads around the obstacles toward the goal rather than anywhere out.
+        ahead = np.asarray(goal, dtype=float) - p
+        via = d_cur + np.sqrt((ahead * ahead).sum(-1)) - float(np.hypot(*(goal - m)))
+        val = val + weights.w_g * via / apf.rho0_m
     bad = clear[:-1] < margin_m
     if line_of_sight and len(obstacles):
         bad |= obstacles.segment_clearance(m, p) < margin_m

@@ -5,7 +5,69 @@
 #   sim:     the built-in mock SITL (usv_guidance/sim/config.py, SimConfig)
 # Every key is optional (its default is the value shown); an unknown key is an error.
 
-planner: {}
+planner:
+  # Paper's Table 1 is an image missing from the text: these values reproduce its behaviour
+  # (plain APF stalls in both paper cases; the improved planner escapes and reaches the goal).
+  step_m: 5.0                # kinematic step per iteration, m: ~250 steps over the 1.27 km case
+  goal_tolerance_m: 5.0      # reached within one step of the goal
+  apf:
+    k_att: 1.0               # attraction gain K_att (Eq. 1-2): U_att ~ 1e5 at 450 m, the scale Eq. 15 divides by
+    k_rep: 6.0               # improved repulsion gain (Eq. 8-11): balances attraction ~15 m off a 20 m circle mid-route
+    k_rep_traditional: 4.0e+6 # plain repulsion gain (Eq. 3-4): the same ~15 m stand-off mid-route, so the baselines compare
+    rho0_m: 60.0             # repulsion range rho0, m, from the boundary: about one obstacle radius (20-60 m)
+    min_distance_m: 0.5      # rho_o clamp, m: keeps forces finite on contact (never reached with safety on)
+  trap:
+    history: 4               # step 1: positions remembered (the paper's 4)
+    displacement_ratio: 3.0  # step 1: trapped when moved < 3 x step over those 4 (free motion covers 4 x step)
+    force_epsilon: 1.0e-9    # step 1: |F| below this counts as the zero-force trap
+    severe_enclosure: 0.6    # step 2: Eq. 14 score above this is "severely enclosed" (the paper's 0.6)
+  pso:
+    particles: 30            # swarm size in an ordinary trap
+    iterations: 40           # iterations in an ordinary trap
+    search_radius_m: 180.0   # search disc radius, m: 3 x rho0, room for the Eq. 15 optimum at 1.5 x rho0
+    severe_particles: 60     # step 2 escalation: twice the particles ...
+    severe_iterations: 80    # ... twice the iterations ...
+    severe_search_radius_m: 450.0  # ... and a much larger disc (7.5 x rho0) to get out of a cup
+    sector_share: 0.8        # step 4: share of particles seeded in the free sector outside the tangents
+    min_radius_fraction: 0.25  # sector particles start this fraction of the radius out (not at the minimum)
+    w_start: 0.9             # inertia w falls 0.9 -> 0.4 (Shi & Eberhart): global search first
+    w_end: 0.4
+    c1_start: 2.5            # cognitive c1 falls 2.5 -> 0.5 (TVAC, Ratnaweera et al. 2004)
+    c1_end: 0.5
+    c2_start: 0.5            # social c2 rises 0.5 -> 2.5 (TVAC): local refinement later
+    c2_end: 2.5
+    max_velocity_fraction: 0.2  # velocity clamp as a fraction of the search radius per iteration
+    patience: 12             # stop early when gbest has not improved for this many iterations
+    tolerance: 1.0e-6        # relative improvement of gbest that counts as progress
+    weights:
+      w_p: 1.0               # Eq. 15 weight of the potential U_p / 1e5
+      w_d: 1.0               # Eq. 15 weight of (d_cur / rho0 - 1.5)^2
+      w_a: 1.0               # Eq. 15 weight of (1 - cos theta)
+      reward: 1.0            # Eq. 15 base reward lambda, for particles passing step 5's filters
+      potential_scale: 1.0e+5 # Eq. 15 divides U_p by 1e5
+      distance_ratio: 1.5    # Eq. 15 preferred distance from the minimum, in rho0 (the paper's 1.5)
+      w_g: 0.0               # improvement, off: weight of the detour length via the particle (measured no gain)
+  escape:
+    k_virtual: 1.0           # step 8: virtual-target attraction gain, the same form and gain as K_att
+    release_distance_m: 10.0 # step 9: the target counts as reached within this (or one step)
+    min_travel_m: 10.0       # step 9: the force-turned rule applies only this far from the minimum
+    max_steps: 400           # an escape still running after this many steps has failed
+    remember_minima: true    # improvement: a potential bump on each escaped minimum, not drawn back
+    minima_gain: 3.0         # bump slope ~ 3 x the attraction that made the minimum
+    minima_sigma_m: 40.0     # bump width, m: a fraction of rho0 so it does not block passages
+    line_of_sight: true      # improvement: the target must be visible from the minimum
+  safety:
+    enabled: true            # improvement: never command a step whose segment enters an obstacle
+    margin_m: 2.0            # keep step segments this far from obstacle boundaries, m
+    probe_deg: 10.0          # angular resolution of the free-direction search, degrees
+  sa:
+    trials: 16               # ref [14] baseline: random trial points per step
+    t0: 5000.0               # initial temperature, in potential units (~ a step's change of U_att)
+    cooling: 0.97            # geometric cooling per step
+    t_min: 1.0               # the annealing walk fails below this temperature
+  run:
+    max_steps: 4000          # offline step budget: 20 km of travel
+    no_progress_steps: 600   # offline run stops after this many steps without getting closer
 
 service: {}
 
