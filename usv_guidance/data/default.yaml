@@ -71,4 +71,40 @@ planner:
 
 service: {}
 
-sim: {}
+sim:
+  preset: calm                # calm: no current, no sensor noise (like ArduPilot SITL); realistic: the block below
+  hull_radius_m: 1.0          # hull circle for collision truth (a 2 m boat)
+  start_heading_deg: null     # null: face the scenario's first goal at boot
+  truth_rate_hz: 10.0         # truth track rows per sim second (contacts are checked every 50 Hz tick)
+  sysid: 1                    # SYSID_THISMAV (ArduPilot default); --instance I adds I
+  plant:                      # usv-dynamics.md 6.6, "sitl-like" column
+    tau_u_s: 1.0              # surge lag: SITL motorboat m/u at 2 m/s
+    tau_r_s: 0.5              # yaw-rate lag: a small twin-thruster USV (SITL itself is instant)
+    u_max_m_s: 10.0           # SITL motorboat: 50 N thrust against 0.5 v^2 drag
+    u_min_m_s: -10.0          # SITL reverse thrust is symmetric
+    r_max_deg_s: 120.0        # ATC_STR_RAT_MAX default
+    turn_radius_m: 0.9        # TURN_RADIUS default; SITL turning circle is 1.8 m across
+    turn_max_g: 0.6           # ATC_TURN_MAX_G default
+  realistic:                  # only with preset: realistic
+    current_m_s: 0.3          # Fossen's demo current
+    current_dir_deg: 90.0     # flowing toward the east
+    current_sigma_m_s: 0.05   # slow Gauss-Markov wander of each current component
+    current_tau_s: 300.0      # ... with this correlation time
+    gps_sigma_m: 1.0          # GPS correlated (OU) error per axis, u-blox M8/M9 class
+    gps_tau_s: 60.0           # ... with this correlation time (Sensors 2020)
+    gps_white_m: 0.1          # white GPS noise on GPS_RAW_INT only
+    gps_vel_sigma_m_s: 0.05   # GPS velocity noise (MAX-M8Q spec)
+    heading_bias_deg: 1.0     # compass bias (HMC5883L class)
+    heading_white_deg: 0.5    # compass white noise
+  autopilot:                  # boot values of Rover parameters (a GCS may PARAM_SET them)
+    wp_speed_m_s: 2.0         # WP_SPEED firmware default (SITL's rover.parm says 5)
+    wp_radius_m: 2.0          # WP_RADIUS firmware default (SITL's rover.parm says 3)
+    cruise_speed_m_s: 2.0     # CRUISE_SPEED firmware default
+    loit_radius_m: 2.0        # LOIT_RADIUS default: drift inside, drive back outside
+    fs_gcs_enable: 0          # FS_GCS_ENABLE firmware default (off); set 1 to test the GCS failsafe
+    fs_gcs_timeout_s: 5.0     # FS_GCS_TIMEOUT default
+    fs_timeout_s: 1.5         # FS_TIMEOUT default: the failsafe must persist this long
+    fs_action: 2              # FS_ACTION default: Hold
+    gcs_sysid: 255            # SYSID_MYGCS default: only heartbeats from this sysid feed the GCS failsafe
+    stream_rate_hz: 1         # SRn_* default for every stream group (Rover)
+    position_ready_s: 0.0     # boot time without a position estimate (real SITL: ~10-30 s)
