@@ -415,7 +415,7 @@ class Planner:
         dirs = np.stack([np.cos(base + offs), np.sin(base + offs)], axis=-1)
         seg = self.obstacles.segment_clearance(q, q + step * dirs)
         need = min(safety.margin_m, 0.5 * max(clear, 0.0))
-        ok = seg >= need
+        ok = (seg >= need) & (seg > 0.0)  # touching (clearance 0) is never free
         if ok[0]:
             return want
         if ok.any():
