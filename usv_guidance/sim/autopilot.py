@@ -171,6 +171,8 @@ class Autopilot:
         self.hooks: list[Callable[[Autopilot], None]] = []  # called after every step
         self._after_ack: list[mav.MAVLink_message] = []  # sent right after a COMMAND_ACK
         self._text_id = 0
+        self._limits_key: tuple[int, float | None] | None = None
+        self._limits_cache: NavLimits | None = None
 
     # ================================================================== public API
     def add_link(self) -> int:
@@ -861,7 +863,11 @@ class Autopilot:
                         wrap_2pi(s.psi + d.heading_err))
 
     def _limits(self) -> NavLimits:
-        return NavLimits.from_params(self.params, self._speed_override)
+        key = (self.params.version, self._speed_override)
+        if self._limits_key != key:
+            self._limits_cache = NavLimits.from_params(self.params, self._speed_override)
+            self._limits_key = key
+        return self._limits_cache
 
     def _boot_ms(self) -> int:
         return (self.t_us // 1000) & 0xFFFFFFFF

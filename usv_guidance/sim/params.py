@@ -89,6 +89,7 @@ class ParamTable:
             name: [float(v), t] for name, (v, t) in sorted(_defaults(cfg).items())
         }
         self._names = list(self._values)
+        self.version = 0  # bumped by every successful set, so readers can cache derived values
         self._index = {name: i for i, name in enumerate(self._names)}
 
     def __len__(self) -> int:
@@ -115,6 +116,7 @@ class ParamTable:
         if entry is None or not math.isfinite(value):
             return False
         entry[0] = float(value) if entry[1] == REAL32 else float(round(value))
+        self.version += 1
         return True
 
     def items(self) -> Iterator[tuple[str, float, int]]:

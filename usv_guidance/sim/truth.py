@@ -70,6 +70,7 @@ class TruthRecorder:
         self.collisions: list[Collision] = []
         self._touching = False
         self._touched_since_sample = False
+        self._anchor = (0.0, 0.0, -1.0)  # (n, e, free radius): nothing proven free yet
         self._file: IO[str] | None = None
         self._csv: csv.DictWriter | None = None
         self._jsonl = False
@@ -98,22 +99,39 @@ class TruthRecorder:
     def observe(self, tick: int, t_us: int, prev: tuple[float, float], n: float, e: float,
                 psi: float, u: float, r: float, mode: str, armed: bool) -> Collision | None:
         """Check contact over the last tick's motion and sample the track; a new contact
-        episode is returned (and recorded)."""
+        episode is returned (and recorded).
+
+        Exact but cheap: a clearance computed at an anchor point proves the whole ball of that
+        radius (less the hull) free, so the swept segment is only tested once the boat leaves
+        the ball (a ball is convex: both ends inside means the segment is inside)."""
         event = None
         clearance = math.inf
+        sample = tick % self.sample_every == 0
         if self.has_obstacles:
-            seg = float(self.obstacles.segment_clearance(np.array(prev), np.array((n, e))))
-            touching = seg <= self.hull_radius_m
+            if sample:
+                clearance = self._anchor_at(n, e) - self.hull_radius_m
+            an, ae, free = self._anchor
+            if math.hypot(n - an, e - ae) >= free or math.hypot(prev[0] - an, prev[1] - ae) >= free:
+                seg = float(self.obstacles.segment_clearance(np.array(prev), np.array((n, e))))
+                touching = seg <= self.hull_radius_m
+                if not sample:
+                    self._anchor_at(n, e)
+            else:
+                touching = False
             if touching:
                 self._touched_since_sample = True
                 if not self._touching:
                     event = self._onset(t_us, n, e)
             self._touching = touching
-            if tick % self.sample_every == 0:
-                clearance = float(self.obstacles.clearance(np.array((n, e)))) - self.hull_radius_m
-        if tick % self.sample_every == 0:
+        if sample:
             self._sample(t_us, n, e, psi, u, r, mode, armed, clearance)
         return event
+
+    def _anchor_at(self, n: float, e: float) -> float:
+        """Clearance of the hull centre at (n, e); remembers the provably free ball there."""
+        c = float(self.obstacles.clearance(np.array((n, e))))
+        self._anchor = (n, e, c - self.hull_radius_m)
+        return c
 
     def _onset(self, t_us: int, n: float, e: float) -> Collision:
         d = self.obstacles.distance(np.array((n, e)))
@@ -130,7 +148,7 @@ class TruthRecorder:
         self.track.append(row)
         if self._file is None:
             return
-        data = dataclasses.asdict(row)
+        data = dict(row.__dict__)
         if self._jsonl:
             if not math.isfinite(clearance):
                 data["clearance_m"] = None  # JSON has no infinity
