@@ -36,6 +36,7 @@ __all__ = [
     "clearance_for",
     "scenario_config",
     "optimal_lengths",
+    "Job",
     "evaluate",
     "run_quality",
     "summarize",
@@ -136,7 +137,9 @@ def _legs(sc: Scenario) -> list[Scenario]:
 
 
 @dataclass(frozen=True)
-class _Job:
+class Job:
+    """One case to run: a planner with a config on a scenario whose optimum is known."""
+
     suite: str
     scenario: Scenario
     planner: str
@@ -145,7 +148,7 @@ class _Job:
     optimal_length_m: float
 
 
-def evaluate(job: _Job) -> CaseResult:
+def evaluate(job: Job) -> CaseResult:
     """Run one case and measure it (a top-level function, so process pools can pickle it)."""
     sc = job.scenario
     cfg = scenario_config(job.config, sc)
@@ -190,7 +193,7 @@ def run_quality(
     """Every planner on every scenario of every suite, in suite, scenario, planner order."""
     flat = [(name, sc) for name, scs in suites.items() for sc in scs]
     optima = optimal_lengths([sc for _, sc in flat], clearance_for(config), mapper=mapper)
-    jobs = [_Job(name, sc, p, config, seed, opt)
+    jobs = [Job(name, sc, p, config, seed, opt)
             for (name, sc), opt in zip(flat, optima, strict=True) for p in planners]
     return list(mapper(evaluate, jobs))
 
@@ -261,3 +264,56 @@ def _summary(suite: str, planner: str, rows: list[CaseResult]) -> Summary:
         compute_total_s=float(sum(r.compute_s for r in feas)),
         step_median_ms=1e3 * med(steps),
     )
+
+
+# ---------------------------------------------------------------------- the bench part
+QUALITY_PLANNERS = ("improved", "improved-paper", "traditional", "sa")
+# improved-paper (the paper's method alone) re-escapes until its step budget in most random
+# fields, ~5 s a case: the full bench gives it this many random fields, not all of them.
+PAPER_RANDOM_LIMIT = 40
+EXAMPLES = ("collinear", "u_trap", "cup_poly_d180", "ring_S0.68_gap88m")
+
+
+def bench_part(config: PlannerConfig, *, quick: bool = False, mapper: Mapper = map,
+               planners: Sequence[str] = QUALITY_PLANNERS, seed: int = 0) -> dict[str, Any]:
+    """The quality section of the report: every case, the summaries and example paths."""
+    from .. import suites as suite_mod
+
+    scs = {name: suite_mod.get_suite(name, quick=quick) for name in ("paper", "traps", "random")}
+    flat = [(name, sc) for name, group in scs.items() for sc in group]
+    optima = optimal_lengths([sc for _, sc in flat], clearance_for(config), mapper=mapper)
+    random_rank = {sc.name: i for i, sc in enumerate(scs["random"])}
+    jobs = [Job(name, sc, p, config, seed, opt)
+            for (name, sc), opt in zip(flat, optima, strict=True) for p in planners
+            if not (p == "improved-paper" and random_rank.get(sc.name, -1) >= PAPER_RANDOM_LIMIT)]
+    cases = list(mapper(evaluate, jobs))
+    examples = {sc.name: example_paths(sc, planners, config, seed=seed)
+                for _, sc in flat if sc.name in EXAMPLES}
+    return {
+        "suites": {k: [s.name for s in v] for k, v in scs.items()},
+        "planners": list(planners),
+        "clearance_m": clearance_for(config),
+        "paper_random_limit": None if quick else PAPER_RANDOM_LIMIT,
+        "cases": [c.to_dict() for c in cases],
+        "summary": [asdict(s) for s in summarize(cases)],
+        "examples": examples,
+    }
+
+
+def example_paths(sc: Scenario, planners: Sequence[str], config: PlannerConfig, *,
+                  seed: int = 0) -> dict[str, Any]:
+    """Obstacles, the optimum and each planner's path on one scenario (for the report's plots)."""
+    cfg = scenario_config(config, sc)
+    opt = shortest_path(sc.obstacles, sc.start, sc.goal, clearance_m=clearance_for(config))
+    out: dict[str, Any] = {
+        "start": sc.start.tolist(), "goal": sc.goal.tolist(),
+        "circles": [[*c.tolist(), float(r)] for c, r in
+                    zip(sc.obstacles.centers, sc.obstacles.radii, strict=True)],
+        "polygons": [p.tolist() for p in sc.obstacles.polygons],
+        "optimal": opt.path.tolist(), "paths": {}, "virtual_targets": {},
+    }
+    for p in planners:
+        res = run(p, cfg, sc.obstacles, sc.start, sc.goals, seed=seed)
+        out["paths"][p] = res.path[:: max(1, len(res.path) // 2000)].tolist()
+        out["virtual_targets"][p] = res.virtual_targets.tolist()
+    return out

@@ -34,7 +34,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -52,7 +52,7 @@ __all__ = [
     "time_steps",
     "escape_problem",
     "time_pso",
-    "run_speed",
+    "bench_part",
 ]
 
 OBSTACLE_COUNTS = (10, 100, 1000)
@@ -325,14 +325,22 @@ def time_pso(config: PlannerConfig, scenario: Scenario, *, repeats: int = 15) ->
         return list(pool.map(_pso_worker, [(pb, s, repeats, tmp) for s in (False, True)]))
 
 
-# ---------------------------------------------------------------------- all of it
-def run_speed(config: PlannerConfig, paper_u: Scenario, *, quick: bool = False) -> dict[str, Any]:
+# ---------------------------------------------------------------------- the bench part
+def bench_part(config: PlannerConfig, *, quick: bool = False) -> dict[str, Any]:
     """Step times at 10/100/1000 obstacles (circles, and 20 % polygons) and the PSO timings."""
-    steps = 100 if quick else 400
-    timings = []
-    for n in OBSTACLE_COUNTS:
-        for share in (0.0, 0.2):
-            timings.append(time_steps(config, step_field(n, seed=n, polygon_share=share),
-                                      steps=steps))
-    pso = time_pso(config, paper_u, repeats=3 if quick else 15)
-    return {"steps": timings, "pso": pso}
+    from ..suites import paper_cases
+
+    steps = 60 if quick else 300
+    timings = [time_steps(config, step_field(n, seed=n, polygon_share=share), steps=steps)
+               for n in OBSTACLE_COUNTS for share in (0.0, 0.2)]
+    u_trap = next(sc for sc in paper_cases() if sc.name == "u_trap")
+    pso = time_pso(config, u_trap, repeats=3 if quick else 15)
+    rows = []
+    for t in pso:
+        row = asdict(t)
+        row.update(ratio_equal=t.ratio_equal, ratio_user=t.ratio_user,
+                   ratio_user_loop=t.ratio_user_loop,
+                   overhead_ratio_equal=t.overhead_ratio_equal)
+        rows.append(row)
+    return {"steps": [asdict(t) for t in timings], "pso": rows, "pso_case": u_trap.name,
+            "step_count": steps}

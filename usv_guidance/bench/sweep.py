@@ -1,0 +1,155 @@
+"""Parameter sensitivity, the paper's own stated weakness: success and path ratio over a grid.
+
+One axis at a time around the config's defaults (the others held at their defaults): the
+attraction gain K_att, the improved repulsion gain K_rep, the repulsion range rho0 and the PSO
+size (particles and iterations scaled together, normal and severe). Each grid point runs the
+chosen planner over the same sweep suite; the default is one of the points and is marked.
+
+Every (grid point, scenario) case is an independent job handed to a mapper with
+``concurrent.futures.Executor.map``'s signature (a process pool over every core by default, or
+a Dask/Ray executor's map), so a cluster runs the same sweep without any change to the planner.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ..planner import PlannerConfig
+from ..scenario import Scenario
+from .quality import CaseResult, Job, clearance_for, evaluate, optimal_lengths
+from .runner import Mapper
+
+__all__ = [
+    "AXES", "SweepPoint", "SweepRow", "grid", "apply_point", "run_sweep", "sweep_suite",
+    "bench_part",
+]
+
+# Multipliers of the default for each axis (1.0 is the default itself).
+AXES: dict[str, tuple[float, ...]] = {
+    "k_att": (0.25, 0.5, 1.0, 2.0, 4.0),
+    "k_rep": (0.25, 0.5, 1.0, 2.0, 4.0),
+    "rho0_m": (0.5, 0.75, 1.0, 1.5, 2.0),
+    "pso_size": (0.25, 0.5, 1.0, 2.0),
+}
+QUICK_AXES: dict[str, tuple[float, ...]] = {k: (0.5, 1.0, 2.0) for k in AXES}
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One grid point: ``axis`` at ``factor`` x its default (``value`` for the report)."""
+
+    axis: str
+    factor: float
+    value: str
+
+    @property
+    def is_default(self) -> bool:
+        return self.factor == 1.0
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """The planner's outcome at one grid point over the sweep suite."""
+
+    axis: str
+    factor: float
+    value: str
+    is_default: bool
+    cases: int
+    success_rate: float
+    ratio_median: float
+    collisions: int
+
+
+def apply_point(config: PlannerConfig, axis: str, factor: float) -> PlannerConfig:
+    """The config with one axis scaled by ``factor``."""
+    apf, pso = config.apf, config.pso
+    if axis == "k_att":
+        return replace(config, apf=replace(apf, k_att=apf.k_att * factor))
+    if axis == "k_rep":
+        return replace(config, apf=replace(apf, k_rep=apf.k_rep * factor))
+    if axis == "rho0_m":
+        return replace(config, apf=replace(apf, rho0_m=apf.rho0_m * factor))
+    if axis == "pso_size":
+        def scale(n: int) -> int:
+            return max(4, int(round(n * factor)))
+        return replace(config, pso=replace(
+            pso, particles=scale(pso.particles), iterations=max(1, scale(pso.iterations)),
+            severe_particles=scale(pso.severe_particles),
+            severe_iterations=max(1, scale(pso.severe_iterations))))
+    raise ValueError(f"unknown sweep axis {axis!r} (known: {', '.join(AXES)})")
+
+
+def _label(config: PlannerConfig, axis: str) -> str:
+    a, p = config.apf, config.pso
+    if axis == "k_att":
+        return f"{a.k_att:g}"
+    if axis == "k_rep":
+        return f"{a.k_rep:g}"
+    if axis == "rho0_m":
+        return f"{a.rho0_m:g} m"
+    return f"{p.particles}x{p.iterations} / {p.severe_particles}x{p.severe_iterations}"
+
+
+def grid(config: PlannerConfig, axes: dict[str, tuple[float, ...]] = AXES) -> list[SweepPoint]:
+    """Every grid point, axis by axis, with its value as text."""
+    return [SweepPoint(axis, f, _label(apply_point(config, axis, f), axis))
+            for axis, factors in axes.items() for f in factors]
+
+
+def run_sweep(
+    config: PlannerConfig,
+    scenarios: Sequence[Scenario],
+    *,
+    planner: str = "improved",
+    axes: dict[str, tuple[float, ...]] = AXES,
+    seed: int = 0,
+    mapper: Mapper = map,
+) -> tuple[list[SweepRow], list[CaseResult]]:
+    """Run the grid over ``scenarios``; returns one row per grid point and every case."""
+    points = grid(config, axes)
+    optima = optimal_lengths(scenarios, clearance_for(config), mapper=mapper)
+    jobs = [Job(f"sweep:{p.axis}={p.factor:g}", sc, planner, apply_point(config, p.axis,
+                                                                          p.factor), seed, opt)
+            for p in points for sc, opt in zip(scenarios, optima, strict=True)]
+    results = list(mapper(evaluate, jobs))
+    rows = []
+    n = len(scenarios)
+    for k, p in enumerate(points):
+        chunk = [r for r in results[k * n:(k + 1) * n] if r.feasible]
+        ratios = [r.ratio for r in chunk if r.success]
+        rows.append(SweepRow(
+            axis=p.axis, factor=p.factor, value=p.value, is_default=p.is_default,
+            cases=len(chunk),
+            success_rate=sum(r.success for r in chunk) / len(chunk) if chunk else math.nan,
+            ratio_median=float(np.median(ratios)) if ratios else math.nan,
+            collisions=sum(r.collisions for r in chunk),
+        ))
+    return rows, results
+
+
+SWEEP_RANDOM = 12  # random fields in the sweep suite (with the quick trap set)
+
+
+def sweep_suite(quick: bool = False) -> list[Scenario]:
+    """The sweep's cases: one or two of each trap family and the first random fields."""
+    from ..suites import random_suite, trap_set
+
+    traps = trap_set(quick=True)
+    return (traps[:3] + random_suite(True)[:2]) if quick else (
+        traps + random_suite(count=SWEEP_RANDOM))
+
+
+def bench_part(config: PlannerConfig, *, quick: bool = False, mapper: Mapper = map,
+               planner: str = "improved") -> dict[str, Any]:
+    """The sensitivity section of the report."""
+    scs = sweep_suite(quick)
+    rows, _ = run_sweep(config, scs, planner=planner, axes=QUICK_AXES if quick else AXES,
+                        mapper=mapper)
+    return {"planner": planner, "scenarios": [s.name for s in scs],
+            "rows": [asdict(r) for r in rows]}
