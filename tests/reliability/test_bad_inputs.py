@@ -13,12 +13,13 @@ a time in a thread pool, once per module; each parametrised test then checks its
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import socket
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
@@ -169,6 +170,7 @@ def test_good_inputs_still_load(tmp_path: Path) -> None:
 class _Case:
     command: str
     name: str
+    via: str = "fork"  # "fork": the fork runner; "exec": a fresh interpreter
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
@@ -219,68 +221,130 @@ def _argv(command: str, parser: argparse.ArgumentParser, path: Path, out_dir: Pa
     return argv
 
 
+# The cases also run as genuine ``python -m usv_guidance.cli`` processes (the rest go through
+# the fork runner, which is the same code path at a fraction of the start-up cost).
+EXEC_SUBSET = (
+    "s_empty.yaml",
+    "s_yaml_alias_bomb.yaml",
+    "s_unknown_planner_override.yaml",
+    "s_directory.yaml",
+    "c_nan.yaml",
+)
+FORKRUN = Path(__file__).resolve().parent / "_forkrun.py"
+
+
 def _cases() -> list[_Case]:
-    return [_Case(c, n) for c in COMMANDS for n in sorted(EXPECT)]
+    cases = [_Case(c, n) for c in COMMANDS for n in sorted(EXPECT)]
+    return cases + [_Case(c, n, "exec") for c in COMMANDS for n in EXEC_SUBSET]
 
 
 @dataclass
 class _Result:
     argv: list[str]
-    returncode: int | None
-    stdout: str
-    stderr: str
-    leftovers: list[str]
+    returncode: int | None = None
+    stdout: str = ""
+    stderr: str = ""
+    leftovers: list[str] = field(default_factory=list)
 
 
-def _run_case(case: _Case, root: Path) -> _Result | str:
-    """Run one case in its own empty directory; a str result is a reason to skip."""
+@dataclass
+class _Prepared:
+    case: _Case
+    argv: list[str]
+    work: Path
+    env: dict[str, str]
+
+
+def _prepare(case: _Case, root: Path) -> _Prepared | str:
+    """The case's command line and its own empty directory; a str is a reason to skip."""
     parser = _command_parser(case.command)
     if parser is None:
         return f"command {case.command!r} is not registered in the CLI yet"
     options = {s for a in parser._actions for s in a.option_strings}
     if _kind(case.name) == "config" and "--config" not in options:
         return f"{case.command} takes no --config"
-    work = root / f"{case.command.replace(' ', '_')}-{case.name}"
+    work = root / f"{case.via}-{case.command.replace(' ', '_')}-{case.name}"
     (work / "home").mkdir(parents=True)
     # scenario files are also given as missions; a corpus file must be rejected either way
     argv = _argv(case.command, parser, CORPUS / case.name, work / "outputs")
     # HOME is watched too (a default log directory would be there); matplotlib's font cache
     # is not output, so it goes elsewhere
     env = {
-        **os.environ,
         "HOME": str(work / "home"),
         "MPLCONFIGDIR": str(root / "mplconfig"),
         "PYTHONDONTWRITEBYTECODE": "1",
     }
+    return _Prepared(case, argv, work, env)
+
+
+def _exec(p: _Prepared) -> _Result:
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "usv_guidance.cli", *argv],
-            cwd=work, env=env, capture_output=True, text=True, timeout=CLI_TIMEOUT_S,
+            [sys.executable, "-m", "usv_guidance.cli", *p.argv],
+            cwd=p.work,
+            env={**os.environ, **p.env},
+            capture_output=True,
+            text=True,
+            timeout=CLI_TIMEOUT_S,
             stdin=subprocess.DEVNULL,
         )
-        code, out, err = proc.returncode, proc.stdout, proc.stderr
+        return _Result(p.argv, proc.returncode, proc.stdout, proc.stderr)
     except subprocess.TimeoutExpired as exc:
-        code, out, err = None, str(exc.stdout or ""), str(exc.stderr or "")
-    leftovers = sorted(str(p.relative_to(work)) for p in work.rglob("*") if p.name != "home")
-    return _Result(argv, code, out, err, leftovers)
+        return _Result(p.argv, None, str(exc.stdout or ""), str(exc.stderr or ""))
+
+
+def _forkrun(batch: list[_Prepared]) -> list[_Result]:
+    if not batch:
+        return []
+    cases = [
+        {"argv": p.argv, "cwd": str(p.work), "env": p.env, "timeout_s": CLI_TIMEOUT_S / 3}
+        for p in batch
+    ]
+    proc = subprocess.run(
+        [sys.executable, str(FORKRUN)],
+        input=json.dumps(cases),
+        capture_output=True,
+        text=True,
+        timeout=60 + CLI_TIMEOUT_S * len(batch) / 3,
+        check=True,
+    )
+    out = json.loads(proc.stdout)
+    return [
+        _Result(p.argv, r["returncode"], r["stdout"], r["stderr"])
+        for p, r in zip(batch, out, strict=True)
+    ]
 
 
 @pytest.fixture(scope="module")
 def cli_results(tmp_path_factory: pytest.TempPathFactory) -> dict[_Case, _Result | str]:
     root = tmp_path_factory.mktemp("bad_inputs_cli")
-    cases = _cases()
-    with ThreadPoolExecutor(max_workers=3) as pool:
-        results = list(pool.map(lambda c: _run_case(c, root), cases))
-    return dict(zip(cases, results, strict=True))
+    prepared = {c: _prepare(c, root) for c in _cases()}
+    runnable = [p for p in prepared.values() if isinstance(p, _Prepared)]
+    forked = [p for p in runnable if p.case.via == "fork"]
+    execs = [p for p in runnable if p.case.via == "exec"]
+    with ThreadPoolExecutor(max_workers=2) as pool:  # two cores
+        halves = [pool.submit(_forkrun, forked[i::2]) for i in range(2)]
+        exec_results = list(pool.map(_exec, execs))
+        fork_results = [r for h in halves for r in h.result()]
+    results: dict[_Case, _Result | str] = {c: p for c, p in prepared.items() if isinstance(p, str)}
+    order = [p for i in range(2) for p in forked[i::2]] + execs
+    for p, r in zip(order, fork_results + exec_results, strict=True):
+        r.leftovers = sorted(
+            str(f.relative_to(p.work)) for f in p.work.rglob("*") if f.name != "home"
+        )
+        results[p.case] = r
+    return results
 
 
-@pytest.mark.parametrize("case", _cases(), ids=lambda c: f"{c.command.replace(' ', '_')}-{c.name}")
+@pytest.mark.parametrize(
+    "case", _cases(), ids=lambda c: f"{c.via}-{c.command.replace(' ', '_')}-{c.name}"
+)
 def test_command_rejects(case: _Case, cli_results: dict[_Case, _Result | str]) -> None:
     result = cli_results[case]
     if isinstance(result, str):
         pytest.skip(result)
     shown = f"argv={result.argv}\nstdout={result.stdout!r}\nstderr={result.stderr!r}"
-    assert result.returncode is not None, f"no exit within {CLI_TIMEOUT_S} s (it went on)\n{shown}"
+    assert result.returncode is not None, f"no exit before the deadline (it went on)\n{shown}"
     assert "Traceback" not in result.stderr, shown
     assert result.returncode == 2, shown
     lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
