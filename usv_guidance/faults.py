@@ -23,8 +23,10 @@ What it models, per direction of a link (:class:`FaultSpec`):
   boot mode), and the relay only passes it on.
 
 :class:`FaultQueue` holds the delayed packets of one direction for a caller that polls with
-its own clock. :class:`FaultProxy` is an asyncio UDP relay between two MAVLink peers, e.g. the
-mock's ``--out udpout:127.0.0.1:P`` and the service's ``--connect udpin:127.0.0.1:Q``::
+its own clock; :class:`FaultyLink` wraps a transport with two of them (how the mock SITL
+applies faults in sim time). :class:`FaultProxy` is an asyncio UDP relay between two MAVLink
+peers, e.g. the mock's ``--out udpout:127.0.0.1:P`` and the service's
+``--connect udpin:127.0.0.1:Q``::
 
     async with FaultProxy(("127.0.0.1", P), ("127.0.0.1", Q), FaultModel(up), FaultModel(down)):
         ...
@@ -43,8 +45,10 @@ import logging
 import math
 import random
 import typing
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from .errors import ConfigError
 
@@ -53,6 +57,7 @@ __all__ = [
     "FaultModel",
     "FaultStats",
     "FaultQueue",
+    "FaultyLink",
     "FaultProxy",
     "add_fault_arguments",
     "fault_spec_from_args",
@@ -224,6 +229,95 @@ class FaultQueue:
 
     def __len__(self) -> int:
         return len(self._heap)
+
+
+class FaultyLink:
+    """A transport (see :mod:`usv_guidance.endpoint`) seen through a faulty link.
+
+    Sends and receives go through a :class:`FaultQueue` each, on the caller's clock ``now``
+    (the mock SITL's sim time, so faults are exact and deterministic even at ``--speedup 0``).
+    The owner calls :meth:`pump` whenever its clock moves (the sim: after every tick); packets
+    whose time has come then go out to ``inner`` or become ready for :meth:`recv`. Use as
+    ``async with FaultyLink(inner, send_model, recv_model, now) as link:``; it owns one reader
+    task, ended on exit.
+    """
+
+    def __init__(
+        self,
+        inner: Any,
+        model_send: FaultModel,
+        model_recv: FaultModel,
+        now: Callable[[], float],
+    ) -> None:
+        self.inner = inner
+        self.endpoint = getattr(inner, "endpoint", None)
+        self.dropped_sends = 0
+        self._out = FaultQueue(model_send)
+        self._in = FaultQueue(model_recv)
+        self._now = now
+        self._ready: deque[bytes] = deque()
+        self._event = asyncio.Event()
+        self._reader: asyncio.Task[None] | None = None
+        self._error: BaseException | None = None
+
+    @property
+    def peers(self) -> list[object]:
+        return list(getattr(self.inner, "peers", []))
+
+    @property
+    def local_address(self) -> tuple[str, int] | None:
+        return getattr(self.inner, "local_address", None)
+
+    def send(self, data: bytes) -> None:
+        self._out.push(self._now(), data)
+        self.pump()
+
+    async def recv(self) -> bytes:
+        while not self._ready:
+            if self._error is not None:
+                raise self._error
+            self._event.clear()
+            await self._event.wait()
+        return self._ready.popleft()
+
+    def pump(self) -> None:
+        """Deliver what is due at ``now()``, both ways."""
+        t = self._now()
+        for data in self._out.due(t):
+            self.inner.send(data)
+        arrived = self._in.due(t)
+        if arrived:
+            self._ready.extend(arrived)
+            self._event.set()
+
+    async def _read(self) -> None:
+        try:
+            while True:
+                data = await self.inner.recv()
+                self._in.push(self._now(), data)
+                self.pump()
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - handed to recv(), as the inner one would
+            self._error = exc
+            self._event.set()
+
+    def close(self) -> None:
+        if self._reader is not None:
+            self._reader.cancel()
+        self.inner.close()
+
+    async def __aenter__(self) -> FaultyLink:
+        self._reader = asyncio.get_running_loop().create_task(
+            self._read(), name="usv-guidance.faulty-link"
+        )
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        self.close()
+        if self._reader is not None:
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._reader
 
 
 # ------------------------------------------------------------------------------ the UDP relay

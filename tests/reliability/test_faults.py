@@ -15,6 +15,7 @@ from usv_guidance.faults import (
     FaultProxy,
     FaultQueue,
     FaultSpec,
+    FaultyLink,
     add_fault_arguments,
     fault_spec_from_args,
     models_for,
@@ -237,3 +238,60 @@ async def _relay_round_trip() -> None:
 
 def test_relay_applies_each_direction() -> None:
     asyncio.run(_relay_round_trip())
+
+
+# ------------------------------------------------------------------------------ the wrapper
+class _FakeTransport:
+    """An in-memory transport: what is sent is kept, what is fed comes out of recv()."""
+
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+        self._q: asyncio.Queue[bytes] = asyncio.Queue()
+        self.closed = False
+
+    def send(self, data: bytes) -> None:
+        self.sent.append(data)
+
+    async def recv(self) -> bytes:
+        return await self._q.get()
+
+    def feed(self, data: bytes) -> None:
+        self._q.put_nowait(data)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+async def _faulty_link_in_sim_time() -> None:
+    clock = [0.0]
+    inner = _FakeTransport()
+    send_model = FaultModel(FaultSpec(latency_ms=300, outages=((1.0, 0.5),)))
+    recv_model = FaultModel(FaultSpec(latency_ms=100))
+    async with FaultyLink(inner, send_model, recv_model, lambda: clock[0]) as link:
+        link.send(b"a")  # t=0, due at 0.3
+        assert inner.sent == []
+        clock[0] = 0.29
+        link.pump()
+        assert inner.sent == []
+        clock[0] = 0.3
+        link.pump()
+        assert inner.sent == [b"a"]
+        clock[0] = 1.2  # inside the outage: lost
+        link.send(b"b")
+        clock[0] = 5.0
+        link.pump()
+        assert inner.sent == [b"a"]
+        inner.feed(b"x")  # arrives at 5.0, ready at 5.1
+        for _ in range(3):
+            await asyncio.sleep(0)
+        recv = asyncio.ensure_future(link.recv())
+        await asyncio.sleep(0)
+        assert not recv.done()
+        clock[0] = 5.1
+        link.pump()
+        assert await asyncio.wait_for(recv, 1.0) == b"x"
+    assert inner.closed
+
+
+def test_faulty_link_delivers_on_the_owners_clock() -> None:
+    asyncio.run(_faulty_link_in_sim_time())
