@@ -53,6 +53,9 @@ def fields(draw: st.DrawFn) -> Obstacles:
 def configs(draw: st.DrawFn) -> PlannerConfig:
     base = PlannerConfig()
     step = draw(st.floats(0.5, 15.0))
+    escape = {"max_steps": draw(st.integers(1, 40))}
+    if hasattr(base.escape, "follow_max_steps"):  # the boundary-following fallback's budget
+        escape["follow_max_steps"] = draw(st.integers(1, 40))
     return replace(
         base,
         step_m=step,
@@ -72,11 +75,16 @@ def configs(draw: st.DrawFn) -> PlannerConfig:
             search_radius_m=draw(st.floats(5.0, 300.0)),
             severe_search_radius_m=draw(st.floats(5.0, 500.0)),
         ),
-        escape=replace(base.escape, max_steps=draw(st.integers(1, 40))),
+        escape=replace(base.escape, **escape),
         # margin 0 lets a segment graze an obstacle: see test_zero_margin_grazes_a_point_obstacle
         safety=replace(base.safety, margin_m=draw(st.floats(0.1, 5.0))),
         trap=replace(base.trap, history=draw(st.integers(2, 8))),
     )
+
+
+def _escape_budget(cfg: PlannerConfig) -> int:
+    """Steps an escape may last: the swarm's target, or the boundary-following fallback's."""
+    return max(cfg.escape.max_steps, getattr(cfg.escape, "follow_max_steps", 0))
 
 
 def _free(obstacles: Obstacles, p: np.ndarray) -> bool:
@@ -132,8 +140,8 @@ def test_planner_steps_are_finite_safe_and_bounded(name, obstacles, start, goal,
                 assert ev.outcome in ("reached", "force_turned", "failed")
                 trap_at = None
         if trap_at is not None and name != "traditional":
-            # released on the step after max_steps at the latest (step 9's last rule)
-            assert k - trap_at <= cfg.escape.max_steps + 1, (k, trap_at)
+            # released on the step after its budget at the latest (step 9's last rule)
+            assert k - trap_at <= _escape_budget(cfg) + 1, (k, trap_at)
 
 
 @SETTINGS
@@ -168,13 +176,15 @@ def test_escape_search_respects_a_tiny_budget() -> None:
     ]
     traps = [e for e in events if e.kind == "trap_detected"]
     assert traps, "the boat should be trapped in the pocket of the U"
-    assert all(e.iterations <= 1 and e.particles == 4 for e in traps)
+    assert all(e.iterations <= 1 and e.particles <= 4 for e in traps)  # 0: no swarm (fallback)
+    assert any(e.particles == 4 for e in traps)
 
 
 @pytest.mark.xfail(
-    reason="planner bug: with safety.margin_m = 0 the safety step accepts a segment whose "
-    "clearance is exactly 0, i.e. one through a point obstacle (planner.py _safe_direction: "
-    "ok = seg >= need with need 0); strict: passes once fixed",
+    reason="planner bug: with safety.margin_m = 0 the safety step takes the segment straight "
+    "through a point obstacle: _safe_direction's `seg > 0.0` sees the rounding residue "
+    "3.7e-17 m for the direction at 180 deg (sin(pi) != 0) and accepts it; it needs a "
+    "tolerance. strict: passes, and must be unmarked, once fixed",
     strict=True,
 )
 def test_zero_margin_grazes_a_point_obstacle() -> None:

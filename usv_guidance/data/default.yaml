@@ -56,6 +56,10 @@ planner:
     minima_gain: 3.0         # bump slope ~ 3 x the attraction that made the minimum
     minima_sigma_m: 40.0     # bump width, m: a fraction of rho0 so it does not block passages
     line_of_sight: true      # improvement: the target must be visible from the minimum
+    boundary_fallback: true  # improvement: a repeat trap follows the boundary instead (tangent bug)
+    revisit_radius_m: 30.0   # a trap this close to an earlier one on the leg is a repeat
+    follow_distance_m: 8.0   # boundary-following stand-off, m (tuned on random fields: 1.10 vs 1.13 at 15 m)
+    follow_max_steps: 1500   # a boundary follow still running after this many steps has failed
   safety:
     enabled: true            # improvement: never command a step whose segment enters an obstacle
     margin_m: 2.0            # keep step segments this far from obstacle boundaries, m
