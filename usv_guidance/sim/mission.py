@@ -2,6 +2,7 @@
 
 Upload: MISSION_COUNT -> MISSION_REQUEST_INT(0..n-1) -> MISSION_ITEM_INT... -> MISSION_ACK.
 Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then an item per MISSION_REQUEST(_INT).
+Timers count sim time, stretched by :attr:`MissionStore.time_scale` (see there).
 MISSION_CLEAR_ALL clears one type (or all, type 255). Like ArduPilot, item 0 of the mission is
 home: whatever was uploaded there, a download returns the current home. A stalled upload is
 re-requested every second and cancelled after 8 s (MissionItemProtocol.cpp ``update()``).
@@ -112,6 +113,9 @@ class MissionStore:
         self._home_item = home_item
         self.fence = FenceShapes()
         self.changed: set[int] = set()  # types changed since the caller last looked
+        # Resend/cancel timers exist to notice a dead GCS; a server running faster than real
+        # time stretches them by its speedup so wall-clock client latency does not trip them.
+        self.time_scale = 1.0
 
     def items(self, mission_type: int) -> list[MissionItem]:
         """Stored items; the mission's item 0 is home."""
@@ -156,10 +160,10 @@ class MissionStore:
         up = self._upload
         if up is None:
             return []
-        if now_us - up.last_item_us > _UPLOAD_TIMEOUT_US:
+        if now_us - up.last_item_us > _UPLOAD_TIMEOUT_US * self.time_scale:
             self._upload = None
             return [(up.link, _ack(up.peer, OPERATION_CANCELLED, up.mission_type))]
-        if now_us - up.last_request_us > _RESEND_US:
+        if now_us - up.last_request_us > _RESEND_US * self.time_scale:
             up.last_request_us = now_us
             return [(up.link, _request(up))]
         return []

@@ -160,6 +160,8 @@ class MockSitl:
         self.duration_s = duration_s
         self.wait_for_peer = wait_for_peer
         self.autopilot = build_autopilot(scenario, config, seed=seed, truth_path=truth_path)
+        # mission upload resend/cancel timers in wall terms (speedup 0 runs ~500x)
+        self.autopilot.mission.time_scale = max(self.speedup, 1.0) if self.speedup else 1000.0
         self.addresses: list[tuple[str, int] | None] = []
         self.wall_s = 0.0  # wall time spent stepping (after the first peer packet)
         self._stop = threading.Event()
