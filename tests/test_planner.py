@@ -175,7 +175,8 @@ def test_paper_variant_differs_only_in_named_options() -> None:
     p = make_planner("improved-paper", CFG, ONE, GOAL)
     assert p.config == replace(
         CFG,
-        escape=replace(CFG.escape, remember_minima=False, line_of_sight=False),
+        escape=replace(CFG.escape, remember_minima=False, line_of_sight=False,
+                       boundary_fallback=False),
         safety=replace(CFG.safety, enabled=False),
         pso=replace(CFG.pso, weights=replace(CFG.pso.weights, w_g=0.0)),
     )

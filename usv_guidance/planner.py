@@ -47,6 +47,10 @@ __all__ = [
 
 PLANNERS = ("improved", "improved-paper", "traditional", "sa")
 
+# A segment closer than this to an obstacle touches it: the clearance of a segment aimed through
+# a point obstacle comes out as rounding residue (~1e-17 m), not 0.
+_TOUCH_M = 1e-6
+
 
 # ---------------------------------------------------------------------- configuration
 @dataclass(frozen=True)
@@ -71,6 +75,10 @@ class EscapeParams:
     minima_gain: float = field(default=3.0, metadata={"min": 0.0})
     minima_sigma_m: float = field(default=40.0, metadata={"min": 0.0, "min_exclusive": True})
     line_of_sight: bool = True
+    boundary_fallback: bool = True
+    revisit_radius_m: float = field(default=30.0, metadata={"min": 0.0})
+    follow_distance_m: float = field(default=8.0, metadata={"min": 0.0, "min_exclusive": True})
+    follow_max_steps: int = field(default=1500, metadata={"min": 1})
 
 
 @dataclass(frozen=True)
@@ -187,7 +195,8 @@ def make_planner(
     if name == "improved-paper":
         cfg = replace(
             config,
-            escape=replace(config.escape, remember_minima=False, line_of_sight=False),
+            escape=replace(config.escape, remember_minima=False, line_of_sight=False,
+                           boundary_fallback=False),
             safety=replace(config.safety, enabled=False),
             pso=replace(config.pso, weights=replace(config.pso.weights, w_g=0.0)),
         )
@@ -216,6 +225,8 @@ class _Escape:
     score: float | None
     pso_time_s: float
     temperature: float = 0.0
+    follow_side: int = 0  # +1 / -1: following the boundary (the fallback), 0: not
+    rho_g_start: float = 0.0
 
 
 class Planner:
@@ -243,6 +254,7 @@ class Planner:
         self._k = -1
         self._enclosure = 0.0
         self._stall_at: np.ndarray | None = None
+        self._traps: list[np.ndarray] = []  # trap positions on this leg
         self._last_q: np.ndarray = self.goal
         self._last_t = 0.0
 
@@ -252,6 +264,7 @@ class Planner:
         self.goal = _point(goal)
         self._history.clear()
         self._stall_at = None
+        self._traps = []
         if self._escape is not None:
             self._pending += self._end_escape(self._last_q, self._last_t, "failed")
 
@@ -287,7 +300,8 @@ class Planner:
             if outcome is not None:
                 events += self._end_escape(q, tt, outcome)
         hist = self._history
-        trapped = len(hist) == hist.maxlen and is_trapped(
+        following = self._escape is not None and self._escape.follow_side != 0
+        trapped = not following and len(hist) == hist.maxlen and is_trapped(
             np.asarray(hist), q, step, math.hypot(f[0], f[1]),
             ratio=cfg.trap.displacement_ratio, force_epsilon=cfg.trap.force_epsilon,
         )
@@ -340,6 +354,8 @@ class Planner:
         if not esc.remember_minima:
             return
         rho_g = float(np.hypot(*(self.goal - minimum)))
+        if rho_g < 3.0 * esc.minima_sigma_m:
+            return  # a bump this close would wall off the goal itself
         amp = esc.minima_gain * self.config.apf.k_att * max(rho_g, esc.minima_sigma_m) * (
             esc.minima_sigma_m
         )
@@ -350,6 +366,8 @@ class Planner:
         """Step 9: drop the target when reached, or when F no longer points at the minimum."""
         esc, cfg = self._escape, self.config.escape
         assert esc is not None
+        if esc.follow_side:
+            return self._follow_release(q, f, esc)
         if esc.target is not None:
             d = esc.target - q
             if math.hypot(d[0], d[1]) <= max(cfg.release_distance_m, self.config.step_m):
@@ -358,6 +376,26 @@ class Planner:
         if math.hypot(back[0], back[1]) >= cfg.min_travel_m and float(f @ back) < 0.0:
             return "force_turned"
         if self._k - esc.start_step >= cfg.max_steps:
+            return "failed"
+        return None
+
+    def _follow_release(self, q: np.ndarray, f: np.ndarray, esc: _Escape) -> str | None:
+        """Leave the boundary once closer to the goal than the trap, with the way ahead free.
+
+        Tangent-bug's leave rule: progress on the trap's goal distance, the force not pushing
+        into the followed boundary, and a free straight run of rho0 toward the goal.
+        """
+        cfg = self.config
+        to_goal = self.goal - q
+        rho_g = math.hypot(to_goal[0], to_goal[1])
+        if rho_g < esc.rho_g_start - cfg.step_m:
+            dist, normal = self.obstacles.nearest(q)
+            ahead = q + to_goal * (min(cfg.apf.rho0_m, rho_g) / max(rho_g, 1e-9))
+            if float(f @ normal[int(dist.argmin())]) >= 0.0 and float(
+                self.obstacles.segment_clearance(q, ahead)
+            ) > cfg.safety.margin_m:
+                return "force_turned"
+        if self._k - esc.start_step >= cfg.escape.follow_max_steps:
             return "failed"
         return None
 
@@ -395,7 +433,7 @@ class Planner:
     def _segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
         if not len(self.obstacles):
             return True
-        return bool(self.obstacles.segment_clearance(a, b) > 0.0)
+        return bool(self.obstacles.segment_clearance(a, b) > _TOUCH_M)
 
     def _safe_direction(self, q: np.ndarray, want: np.ndarray, step: float,
                         clear: float) -> np.ndarray:
@@ -415,12 +453,12 @@ class Planner:
         dirs = np.stack([np.cos(base + offs), np.sin(base + offs)], axis=-1)
         seg = self.obstacles.segment_clearance(q, q + step * dirs)
         need = min(safety.margin_m, 0.5 * max(clear, 0.0))
-        ok = (seg >= need) & (seg > 0.0)  # touching (clearance 0) is never free
+        ok = (seg >= need) & (seg > _TOUCH_M)  # touching (to rounding) is never free
         if ok[0]:
             return want
         if ok.any():
             return dirs[int(ok.argmax())]
-        if (seg > 0).any():
+        if (seg > _TOUCH_M).any():
             return dirs[int(seg.argmax())]
         return np.zeros(2)
 
@@ -464,12 +502,22 @@ class ImprovedPlanner(Planner):
     improved = True
 
     def _on_trap(self, q: np.ndarray, u: float, f: np.ndarray, t: float) -> list[EscapeEvent]:
-        """Steps 2-7: enclosure, escalation, tangent sector, seeded swarm, gbest as target."""
+        """Steps 2-7: enclosure, escalation, tangent sector, seeded swarm, gbest as target.
+
+        With ``escape.boundary_fallback``, a trap within ``revisit_radius_m`` of an earlier one
+        on this leg means the virtual target did not get the vessel out: it follows the
+        obstacle boundary instead (a tangent-bug-like improvement on the paper).
+        """
         cfg = self.config
         pso = cfg.pso
         sector = free_sector(q, self.obstacles, cfg.apf.rho0_m)
         severe = sector.score > cfg.trap.severe_enclosure
         self._enclosure = sector.score
+        revisit = any(float(np.hypot(*(q - p))) <= cfg.escape.revisit_radius_m
+                      for p in self._traps)
+        self._traps.append(q)
+        if cfg.escape.boundary_fallback and revisit and len(self.obstacles):
+            return self._start_follow(q, u, t, sector.score, severe)
         n = pso.severe_particles if severe else pso.particles
         iters = pso.severe_iterations if severe else pso.iterations
         radius = pso.severe_search_radius_m if severe else pso.search_radius_m
@@ -497,10 +545,30 @@ class ImprovedPlanner(Planner):
             events += self._end_escape(q, t, "failed")
         return events
 
+    def _start_follow(self, q: np.ndarray, u: float, t: float, score: float,
+                      severe: bool) -> list[EscapeEvent]:
+        """Begin following the nearest boundary, on the side that heads more toward the goal."""
+        dist, normal = self.obstacles.nearest(q)
+        n = normal[int(dist.argmin())]
+        tangent = np.array([-n[1], n[0]])
+        side = 1 if float(tangent @ (self.goal - q)) >= 0.0 else -1
+        esc = _Escape(q, u, self._k, score, severe, 0, 0, 0.0, None, None, 0.0,
+                      follow_side=side, rho_g_start=float(np.hypot(*(self.goal - q))))
+        self._escape = esc
+        return [self._event("trap_detected", q, t, esc, None)]
+
     def _direction(self, q: np.ndarray, f: np.ndarray, step: float) -> tuple[np.ndarray,
                                                                             np.ndarray]:
-        """Step 8: goal + virtual-target attraction + repulsion."""
+        """Step 8: goal + virtual-target attraction + repulsion (or the boundary tangent)."""
         esc = self._escape
+        if esc is not None and esc.follow_side:
+            dist, normal = self.obstacles.nearest(q)
+            k = int(dist.argmin())
+            n = normal[k]
+            df = self.config.escape.follow_distance_m
+            err = min(max((float(dist[k]) - df) / df, -1.0), 1.0)
+            d = esc.follow_side * np.array([-n[1], n[0]]) - err * n
+            return _unit(d), f
         if esc is None or esc.target is None:
             return _unit(f), f
         f_cmd = f + self.config.escape.k_virtual * (esc.target - q)
