@@ -73,7 +73,47 @@ planner:
     max_steps: 4000          # offline step budget: 20 km of travel
     no_progress_steps: 600   # offline run stops after this many steps without getting closer
 
-service: {}
+service:
+  # --- who is who on the link
+  autopilot_sysid: 1          # the autopilot's MAV_SYSID / SYSID_THISMAV; others are ignored
+  autopilot_compid: 1         # MAV_COMP_ID_AUTOPILOT1: only this component is listened to
+  source_sysid: 1             # our system id: a companion shares the vehicle's (not a GCS id)
+  source_compid: 191          # MAV_COMP_ID_ONBOARD_COMPUTER, as issue 4 asks
+  # --- planning and time
+  planner: improved           # planner name (improved, improved-paper, traditional, sa)
+  clock: autopilot            # rates/timeouts follow the autopilot's time_boot_ms (replay fast)
+  heartbeat_rate_hz: 1.0      # our HEARTBEAT rate: 1 Hz, as every MAVLink component
+  telemetry_rate_hz: 10.0     # positions asked for: 10 Hz = 0.2 m per planner tick at 2 m/s
+  # --- setpoints
+  setpoint_rate_hz: 5.0       # stream rate; position targets do not expire, 5 Hz tracks turns
+  setpoint_frame: local_ned   # local_ned (SET_POSITION_TARGET_LOCAL_NED) or global_int
+  setpoint_mode: position     # position carrot (default) or velocity (expires after 3 s)
+  lookahead_m: 8.0            # carrot distance: > a tick's travel, < the obstacle spacing
+  cruise_speed_m_s: 2.0       # DO_CHANGE_SPEED sent once flying; Rover WP_SPEED default 2
+  max_speed_m_s: 3.0          # hard cap on any commanded speed
+  # --- safety
+  obstacle_margin_m: 1.0      # no setpoint segment within this of an obstacle (hull radius)
+  geofence_radius_m: 0.0      # 0 = off; else setpoints stay within this of the EKF origin
+  geofence_polygon_ned: []    # optional inclusion polygon [[n, e], ...] in metres
+  use_autopilot_fence: true   # download the fence: exclusions become obstacles
+  stale_timeout_s: 2.0        # no position for this long: stop streaming and command HOLD
+  connect_timeout_s: 30.0     # wait this long for the heartbeat, first position and origin
+  command_timeout_s: 1.0      # per COMMAND_LONG try (MAVSDK uses 0.5 s x 3)
+  command_retries: 3          # tries per command before CommandRejected(TIMEOUT)
+  ready_timeout_s: 0.0        # 0 = wait for GUIDED + armed forever (the operator's choice)
+  resume_on_guided: false     # after a pilot's mode change, never take the boat back
+  resume_after_stale_hold: true  # our own stale HOLD may be undone once telemetry is fresh
+  start_on_guided: true       # run without --mission: fly the autopilot's mission on GUIDED
+  end_action: hold            # at the last goal: hold (motors stop) or loiter (station keep)
+  exit_action: hold           # on SIGINT/SIGTERM while flying: hold, or none
+  shutdown_timeout_s: 5.0     # bound on the whole shutdown sequence
+  # --- what is said and kept
+  statustext: true            # escapes and mission steps to the GCS as STATUSTEXT
+  named_value_float: true     # enclosure score as NAMED_VALUE_FLOAT "ENCL" at each trap
+  fsync_events: false         # fsync per event line (power-cut safe; costs a disk sync each)
+  tlog: true                  # a .tlog of every packet in and out, one per run
+  signing_key_file: ""        # MAVLink 2 signing key file; empty = no signing
+  signing_required: false     # with a key: reject unsigned or wrongly signed packets
 
 sim:
   preset: calm                # calm: no current, no sensor noise (like ArduPilot SITL); realistic: the block below
