@@ -237,9 +237,9 @@ class FaultyLink:
     Sends and receives go through a :class:`FaultQueue` each, on the caller's clock ``now``
     (the mock SITL's sim time, so faults are exact and deterministic even at ``--speedup 0``).
     The owner calls :meth:`pump` whenever its clock moves (the sim: after every tick); packets
-    whose time has come then go out to ``inner`` or become ready for :meth:`recv`. Use as
-    ``async with FaultyLink(inner, send_model, recv_model, now) as link:``; it owns one reader
-    task, ended on exit.
+    whose time has come then go out to ``inner`` or become ready for :meth:`recv`. It is a
+    drop-in transport: the first :meth:`recv` starts the one task that reads ``inner``, and
+    :meth:`close` (or leaving ``async with``) ends it.
     """
 
     def __init__(
@@ -273,6 +273,10 @@ class FaultyLink:
         self.pump()
 
     async def recv(self) -> bytes:
+        if self._reader is None:
+            self._reader = asyncio.get_running_loop().create_task(
+                self._read(), name="usv-guidance.faulty-link"
+            )
         while not self._ready:
             if self._error is not None:
                 raise self._error
@@ -308,9 +312,6 @@ class FaultyLink:
         self.inner.close()
 
     async def __aenter__(self) -> FaultyLink:
-        self._reader = asyncio.get_running_loop().create_task(
-            self._read(), name="usv-guidance.faulty-link"
-        )
         return self
 
     async def __aexit__(self, *exc: object) -> None:

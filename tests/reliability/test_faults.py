@@ -281,11 +281,11 @@ async def _faulty_link_in_sim_time() -> None:
         clock[0] = 5.0
         link.pump()
         assert inner.sent == [b"a"]
+        recv = asyncio.ensure_future(link.recv())  # starts the reader
+        await asyncio.sleep(0)
         inner.feed(b"x")  # arrives at 5.0, ready at 5.1
         for _ in range(3):
             await asyncio.sleep(0)
-        recv = asyncio.ensure_future(link.recv())
-        await asyncio.sleep(0)
         assert not recv.done()
         clock[0] = 5.1
         link.pump()
