@@ -16,7 +16,6 @@ import os
 from dataclasses import replace
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -76,8 +75,7 @@ def configs(draw: st.DrawFn) -> PlannerConfig:
             severe_search_radius_m=draw(st.floats(5.0, 500.0)),
         ),
         escape=replace(base.escape, **escape),
-        # margin 0 lets a segment graze an obstacle: see test_zero_margin_grazes_a_point_obstacle
-        safety=replace(base.safety, margin_m=draw(st.floats(0.1, 5.0))),
+        safety=replace(base.safety, margin_m=draw(st.floats(0.0, 5.0))),
         trap=replace(base.trap, history=draw(st.integers(2, 8))),
     )
 
@@ -180,15 +178,10 @@ def test_escape_search_respects_a_tiny_budget() -> None:
     assert any(e.particles == 4 for e in traps)
 
 
-@pytest.mark.xfail(
-    reason="planner bug: with safety.margin_m = 0 the safety step takes the segment straight "
-    "through a point obstacle: _safe_direction's `seg > 0.0` sees the rounding residue "
-    "3.7e-17 m for the direction at 180 deg (sin(pi) != 0) and accepts it; it needs a "
-    "tolerance. strict: passes, and must be unmarked, once fixed",
-    strict=True,
-)
-def test_zero_margin_grazes_a_point_obstacle() -> None:
-    """Found by the property test above: the boat 0.3 m from a point obstacle, goal behind it."""
+def test_zero_margin_never_grazes_a_point_obstacle() -> None:
+    """Regression, found by the property test above (fixed in the planner since): the boat
+    0.3 m from a point obstacle with the goal behind it and no margin; the rounding residue
+    3.7e-17 m of the segment at 180 degrees must count as touching."""
     base = PlannerConfig()
     cfg = replace(
         base,
