@@ -1,0 +1,101 @@
+"""Scenario behaviour: the paper's cases, the shipped scenarios, and random fields."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from usv_guidance.kinematic import run
+from usv_guidance.metrics import min_clearance
+from usv_guidance.planner import PlannerConfig
+from usv_guidance.scenario import load_scenario
+from usv_guidance.suites import random_suite
+
+SCENARIOS = sorted((Path(__file__).parents[1] / "usv_guidance/data/scenarios").glob("*.yaml"))
+PAPER = ["collinear", "u_trap"]
+CFG = PlannerConfig()
+
+
+def _load(name: str):
+    return load_scenario(Path(__file__).parents[1] / f"usv_guidance/data/scenarios/{name}.yaml")
+
+
+def test_shipped_scenarios_include_the_required_ones() -> None:
+    names = {p.stem for p in SCENARIOS}
+    assert {"collinear", "u_trap", "goal_beside_obstacle", "narrow_gate",
+            "cluttered_field"} <= names
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_traditional_stalls_in_the_paper_cases(name: str) -> None:
+    sc = _load(name)
+    r = run("traditional", CFG, sc.obstacles, sc.start, sc.goals)
+    assert not r.reached
+    assert any(e.kind == "trap_detected" for e in r.events)
+    assert r.final_error > 300.0  # stuck in front of the obstacle group, not near the goal
+    assert r.modes[-1] == "stalled"
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_improved_escapes_and_reaches_in_the_paper_cases(name: str) -> None:
+    sc = _load(name)
+    r = run("improved", CFG, sc.obstacles, sc.start, sc.goals)
+    assert r.reached and r.collisions == 0
+    assert r.final_error <= CFG.goal_tolerance_m
+    assert r.escapes >= 1
+    assert any(e.virtual_target is not None for e in r.events)
+    assert r.path_length < 1.6 * np.hypot(*(sc.goal - sc.start))
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_improved_reaches_every_shipped_scenario_safely(path: Path) -> None:
+    sc = load_scenario(path)
+    r = run("improved", CFG, sc.obstacles, sc.start, sc.goals)
+    assert r.reached and r.collisions == 0
+    assert min_clearance(r.path, sc.obstacles) > 0.0
+
+
+def test_goal_beside_an_obstacle_needs_the_improved_repulsion() -> None:
+    """Eq. (8): plain APF stops short of a goal inside an obstacle's range; improved arrives."""
+    sc = _load("goal_beside_obstacle")
+    trad = run("traditional", CFG, sc.obstacles, sc.start, sc.goals)
+    imp = run("improved", CFG, sc.obstacles, sc.start, sc.goals)
+    assert not trad.reached and trad.final_error > CFG.goal_tolerance_m
+    assert imp.reached and imp.escapes == 0
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_same_seed_same_path_bit_for_bit(name: str) -> None:
+    sc = _load(name)
+    a = run("improved", CFG, sc.obstacles, sc.start, sc.goals, seed=11)
+    b = run("improved", CFG, sc.obstacles, sc.start, sc.goals, seed=11)
+    assert a.path.tobytes() == b.path.tobytes()
+
+
+def test_paper_variant_and_sa_escape_the_collinear_case() -> None:
+    sc = _load("collinear")
+    for name in ("improved-paper", "sa"):
+        r = run(name, CFG, sc.obstacles, sc.start, sc.goals)
+        assert r.reached and r.escapes >= 1, name
+
+
+def test_multi_leg_mission() -> None:
+    sc = _load("cluttered_field")
+    goals = np.array([[600.0, 100.0], [900.0, 900.0]])
+    r = run("improved", CFG, sc.obstacles, sc.start, goals)
+    assert r.reached and r.legs_reached == 2
+    assert np.linalg.norm(r.path - goals[0], axis=1).min() <= CFG.goal_tolerance_m
+
+
+def test_random_fields() -> None:
+    """24 seeded fields of 20-45 obstacles of 20-60 m: every one reached, no collision."""
+    fields = random_suite(count=24, first_seed=200)
+    results = [run("improved", CFG, sc.obstacles, sc.start, sc.goals) for sc in fields]
+    failed = [sc.name for sc, r in zip(fields, results, strict=True) if not r.reached]
+    collided = [sc.name for sc, r in zip(fields, results, strict=True) if r.collisions]
+    assert not failed and not collided
+    ratio = np.median([r.path_length / np.hypot(*(sc.goal - sc.start))
+                       for sc, r in zip(fields, results, strict=True)])
+    assert ratio < 1.35  # of the straight line; the bench compares with the true optimum
