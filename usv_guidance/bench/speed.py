@@ -88,6 +88,7 @@ class PsoTiming:
     pyswarms_user_ms: float
     pyswarms_user_loop_ms: float
     objective_ms: float
+    objective_no_los_ms: float
     ours_value: float
     pyswarms_equal_value: float
 
@@ -194,15 +195,17 @@ def escape_problem(config: PlannerConfig, scenario: Scenario, *, seed: int = 0) 
     raise ValueError(f"the improved planner meets no trap on {scenario.name}")
 
 
-def _objective(pb: EscapeProblem) -> Callable[[np.ndarray], np.ndarray]:
+def _objective(pb: EscapeProblem, *, line_of_sight: bool | None = None
+               ) -> Callable[[np.ndarray], np.ndarray]:
     """Eq. (15) as ImprovedPlanner builds it for a first escape (no remembered minima yet)."""
     cfg = pb.config
     margin = cfg.safety.margin_m if cfg.safety.enabled else 0.0
+    los = cfg.escape.line_of_sight if line_of_sight is None else line_of_sight
 
     def objective(points: np.ndarray) -> np.ndarray:
         return virtual_target_cost(points, pb.minimum, pb.goal, pb.obstacles, cfg.apf,
                                    cfg.pso.weights, improved=True, margin_m=margin,
-                                   line_of_sight=cfg.escape.line_of_sight)
+                                   line_of_sight=los)
 
     return objective
 
@@ -228,14 +231,15 @@ def _ours(pb: EscapeProblem, severe: bool, seed: int, *, fixed: bool) -> tuple[f
     return time.perf_counter() - t0, res.value
 
 
-def _objective_only(pb: EscapeProblem, severe: bool, seed: int) -> float:
+def _objective_only(pb: EscapeProblem, severe: bool, seed: int, *,
+                    line_of_sight: bool | None = None) -> float:
     """Seconds for the objective calls alone (the same swarm size and call count)."""
     cfg = pb.config
     n, iters, radius = _sizes(cfg, severe)
     rng = np.random.default_rng(seed)
     swarm = seed_swarm(rng, pb.minimum, radius, n, pb.sector_start, pb.sector_width,
                        cfg.pso.sector_share, cfg.pso.min_radius_fraction)
-    objective = _objective(pb)
+    objective = _objective(pb, line_of_sight=line_of_sight)
     t0 = time.perf_counter()
     for _ in range(iters + 1):
         objective(swarm)
@@ -285,7 +289,7 @@ def _pso_worker(job: tuple[EscapeProblem, bool, int, str]) -> PsoTiming:
     logging.disable(logging.INFO)  # and logs every search at INFO to the root logger
     n, iters, _ = _sizes(pb.config, severe)
     rows: dict[str, list[float]] = {k: [] for k in (
-        "ours", "conf", "eq", "eq_build", "user", "loop", "obj")}
+        "ours", "conf", "eq", "eq_build", "user", "loop", "obj", "obj_nolos")}
     vals: dict[str, list[float]] = {"ours": [], "eq": []}
     for r in range(repeats + 1):  # the first round warms up imports and caches
         t, v = _ours(pb, severe, r, fixed=True)
@@ -295,9 +299,10 @@ def _pso_worker(job: tuple[EscapeProblem, bool, int, str]) -> PsoTiming:
         # The per-particle loop is ~20x slower; three rounds give its median well enough.
         tl, _, _ = _pyswarms(pb, severe, r, "user-loop") if r < 3 else (math.nan, 0, 0)
         to = _objective_only(pb, severe, r)
+        tn = _objective_only(pb, severe, r, line_of_sight=False)
         if r == 0:
             continue
-        for k, x in zip(rows, (t, tc, te, teb, tu, tl, to), strict=True):
+        for k, x in zip(rows, (t, tc, te, teb, tu, tl, to, tn), strict=True):
             rows[k].append(x)
         vals["ours"].append(v)
         vals["eq"].append(ve)
@@ -311,6 +316,7 @@ def _pso_worker(job: tuple[EscapeProblem, bool, int, str]) -> PsoTiming:
         ours_ms=ms("ours"), ours_configured_ms=ms("conf"), pyswarms_equal_ms=ms("eq"),
         pyswarms_equal_build_ms=ms("eq_build"), pyswarms_user_ms=ms("user"),
         pyswarms_user_loop_ms=ms("loop"), objective_ms=ms("obj"),
+        objective_no_los_ms=ms("obj_nolos"),
         ours_value=float(np.median(vals["ours"])), pyswarms_equal_value=float(
             np.median(vals["eq"])),
     )

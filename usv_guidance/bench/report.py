@@ -1,0 +1,666 @@
+"""Write ``docs/benchmarks.md``: tables, plots, the machine, the command, and the goals.
+
+Each bench part (quality, speed, closed-loop, sweep) saves its results as JSON under
+``docs/bench/<part>.json`` with its own metadata (command, commit, date, duration, machine);
+the report is rendered from whatever parts are there, so ``usv-guidance bench --suite speed``
+refreshes one section and keeps the others, each still labelled with the run that made it.
+Plots are PNGs beside the JSON (matplotlib, Agg backend; skipped with a note without it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["PARTS", "machine_info", "git_state", "save_part", "load_parts", "write_report",
+           "goals", "jsonable"]
+
+PARTS = ("quality", "speed", "closed-loop", "sweep")
+
+
+# ---------------------------------------------------------------------- data in and out
+def jsonable(obj: Any) -> Any:
+    """Dataclasses, arrays and numpy scalars as JSON values; NaN and inf become None."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return jsonable(dataclasses.asdict(obj))
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU model, cores, OS, Python and the versions of the numeric libraries."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:
+        usable = os.cpu_count() or 1
+    info = {"cpu": cpu, "cores": os.cpu_count(), "usable_cores": usable,
+            "os": f"{platform.system()} {platform.release()}",
+            "python": platform.python_version(), "numpy": np.__version__}
+    for mod in ("pyswarms", "extremitypathfinder", "matplotlib"):
+        try:
+            from importlib.metadata import version
+            info[mod] = version(mod)
+        except Exception:  # noqa: BLE001 - a missing optional package is just "absent"
+            info[mod] = "absent"
+    return info
+
+
+def git_state(repo: Path) -> dict[str, Any]:
+    """The commit the code ran from and whether the package had uncommitted edits."""
+    def git(*args: str) -> str:
+        try:
+            out = subprocess.run(["git", *args], cwd=repo, capture_output=True, text=True,
+                                 timeout=10, check=False)
+        except (OSError, subprocess.TimeoutExpired):
+            return ""
+        return out.stdout.strip()
+
+    dirty = git("status", "--porcelain", "--", "usv_guidance", "configs")
+    return {"commit": git("rev-parse", "--short=12", "HEAD") or "unknown",
+            "dirty": bool(dirty)}
+
+
+def save_part(bench_dir: Path, part: str, data: dict[str, Any], meta: dict[str, Any]) -> Path:
+    """Write one part's results with its metadata, atomically."""
+    bench_dir.mkdir(parents=True, exist_ok=True)
+    path = bench_dir / f"{part}.json"
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(jsonable({"meta": meta, "data": data}), indent=1) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def load_parts(bench_dir: Path) -> dict[str, dict[str, Any]]:
+    """Every saved part, by name."""
+    out = {}
+    for part in PARTS:
+        p = bench_dir / f"{part}.json"
+        if p.is_file():
+            out[part] = json.loads(p.read_text())
+    return out
+
+
+# ---------------------------------------------------------------------- formatting
+def _f(x: Any, nd: int = 2, unit: str = "") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, int):
+        return f"{x}{unit}"
+    return f"{x:.{nd}f}{unit}"
+
+
+def _pct(x: Any) -> str:
+    return "–" if x is None else f"{100 * x:.1f} %"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return out + [""]
+
+
+# ---------------------------------------------------------------------- goals
+@dataclasses.dataclass(frozen=True)
+class Goal:
+    """One goal of issue 5: what, the target, what was measured, met or not, and by how much."""
+
+    name: str
+    target: str
+    measured: str
+    met: bool | None  # None: not measured in this report
+    gap: str
+
+
+def goals(parts: dict[str, dict[str, Any]]) -> list[Goal]:
+    """Evaluate every goal from the saved parts."""
+    out = []
+    q = parts.get("quality", {}).get("data")
+    s = parts.get("speed", {}).get("data")
+    c = parts.get("closed-loop", {}).get("data")
+    out += _quality_goals(q)
+    out += _speed_goals(s)
+    out += _loop_goals(c)
+    return out
+
+
+def _summary(q: dict[str, Any], suite: str, planner: str) -> dict[str, Any] | None:
+    for row in q["summary"]:
+        if row["suite"] == suite and row["planner"] == planner:
+            return row
+    return None
+
+
+def _quality_goals(q: dict[str, Any] | None) -> list[Goal]:
+    names = ["improved success >= 0.98, zero collisions (random, traps)",
+             "improved median path ratio <= 1.08 (random)",
+             "traditional visibly worse on traps"]
+    if q is None:
+        return [Goal(n, "", "not run", None, "") for n in names]
+    out = []
+    rnd, trp = _summary(q, "random", "improved"), _summary(q, "traps", "improved")
+    if rnd and trp:
+        worst = min(rnd["success_rate"], trp["success_rate"])
+        coll = rnd["collisions"] + trp["collisions"]
+        met = worst >= 0.98 and coll == 0
+        gap = "" if met else (f"success {_pct(0.98 - worst)} short" if worst < 0.98 else "") + (
+            f"; {coll} colliding segments" if coll else "")
+        out.append(Goal(names[0], ">= 98 % and 0 collisions",
+                        f"random {_pct(rnd['success_rate'])}, traps {_pct(trp['success_rate'])},"
+                        f" {coll} collisions", met, gap.strip("; ")))
+    if rnd:
+        r = rnd["ratio_median"]
+        met = r is not None and r <= 1.08
+        out.append(Goal(names[1], "<= 1.08", _f(r, 3), met,
+                        "" if met or r is None else f"{_pct(r - 1.08)} over"))
+    tt, ti = _summary(q, "traps", "traditional"), trp
+    if tt and ti:
+        diff = ti["success_rate"] - tt["success_rate"]
+        met = diff >= 0.25  # "visibly": at least a quarter of the traps apart
+        out.append(Goal(names[2], "improved - traditional >= 25 points on traps",
+                        f"traditional {_pct(tt['success_rate'])} vs improved "
+                        f"{_pct(ti['success_rate'])}", met,
+                        "" if met else f"{_pct(0.25 - diff)} short"))
+    return out
+
+
+def _speed_goals(s: dict[str, Any] | None) -> list[Goal]:
+    names = ["PSO >= 3x faster than pyswarms (equal settings)",
+             "median planner step <= 50 us at 100 obstacles"]
+    if s is None:
+        return [Goal(n, "", "not run", None, "") for n in names]
+    ratios = [p["ratio_equal"] for p in s["pso"]]
+    worst = min(ratios)
+    met = worst >= 3.0
+    out = [Goal(names[0], ">= 3.0x at default and severe sizes",
+                ", ".join(f"{p['size']} {p['ratio_equal']:.2f}x" for p in s["pso"]), met,
+                "" if met else f"{3.0 - worst:.2f}x short (worst size)")]
+    row = next(r for r in s["steps"] if r["obstacles"] == 100 and r["polygons"] == 0)
+    med = row["median_us"]
+    met = med <= 50.0
+    out.append(Goal(names[1], "<= 50 us (100 circles)", f"{med:.1f} us", met,
+                    "" if met else f"{med - 50.0:.1f} us ({_pct(med / 50.0 - 1)}) over"))
+    return out
+
+
+def _loop_goals(c: dict[str, Any] | None) -> list[Goal]:
+    names = ["service loop latency p99 <= 5 ms", "mock SITL >= 100x real time"]
+    if c is None or c.get("latency") is None:
+        why = "not run" if c is None else c.get("missing", "not measured")
+        return [Goal(n, "", why, None, "") for n in names]
+    lat = c["latency"]["p99_ms"]
+    rtf = c["realtime_factor"]["median"]
+    return [
+        Goal(names[0], "<= 5 ms", f"{lat:.2f} ms", lat <= 5.0,
+             "" if lat <= 5.0 else f"{lat - 5.0:.2f} ms over"),
+        Goal(names[1], ">= 100x", f"{rtf:.0f}x", rtf >= 100.0,
+             "" if rtf >= 100.0 else f"{100.0 - rtf:.0f}x short"),
+    ]
+
+
+# ---------------------------------------------------------------------- the document
+def write_report(out: Path, bench_dir: Path) -> Path:
+    """Render every saved part into ``out`` (markdown) with plots in ``bench_dir``."""
+    parts = load_parts(bench_dir)
+    rel = os.path.relpath(bench_dir, out.parent)
+    plots = _Plots(bench_dir, rel)
+    lines = ["# Benchmarks", ""]
+    lines += _header(parts)
+    gl = goals(parts)
+    lines += ["## Goals (issue 5)", ""]
+    lines += _table(["goal", "target", "measured", "status"], [
+        [g.name, g.target, g.measured,
+         "not measured" if g.met is None else ("**met**" if g.met else f"**missed**: {g.gap}")]
+        for g in gl])
+    if "quality" in parts:
+        lines += _quality_section(parts["quality"], plots)
+    if "speed" in parts:
+        lines += _speed_section(parts["speed"], plots)
+    if "closed-loop" in parts:
+        lines += _loop_section(parts["closed-loop"], plots)
+    if "sweep" in parts:
+        lines += _sweep_section(parts["sweep"], plots)
+    lines += _closing(parts, gl)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(out.suffix + ".tmp")
+    tmp.write_text("\n".join(lines).rstrip() + "\n")
+    tmp.replace(out)
+    return out
+
+
+def _header(parts: dict[str, dict[str, Any]]) -> list[str]:
+    if not parts:
+        return ["No bench part has been run yet: `usv-guidance bench`.", ""]
+    metas = [p["meta"] for p in parts.values()]
+    m = max(metas, key=lambda x: x["finished"])["machine"]
+    lines = [
+        "Every number and plot here comes from a run of the committed code; regenerate all of "
+        "it with `make bench` (or `usv-guidance bench --out docs/benchmarks.md`; add `--quick` "
+        "for a 1-2 minute version on small suites). Raw results: `docs/bench/*.json`.", "",
+        "**Machine**: " + f"{m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), "
+        f"{m['os']}, Python {m['python']}, numpy {m['numpy']}, pyswarms {m['pyswarms']}, "
+        f"extremitypathfinder {m['extremitypathfinder']}. The machine is shared, so timings "
+        "carry noise from other work on it.", "",
+    ]
+    lines += _table(["part", "command", "commit", "finished (UTC)", "took", "quick"], [
+        [name, f"`{p['meta']['command']}`",
+         p["meta"]["commit"] + (" (uncommitted edits)" if p["meta"]["dirty"] else ""),
+         p["meta"]["finished"], f"{p['meta']['duration_s']:.0f} s", _f(p["meta"]["quick"])]
+        for name, p in parts.items()])
+    return lines
+
+
+# ---------------------------------------------------------------------- quality
+_SUITE_TITLES = {"paper": "the paper's cases", "traps": "trap set",
+                 "random": "random fields"}
+
+
+def _quality_section(part: dict[str, Any], plots: _Plots) -> list[str]:
+    q = part["data"]
+    lines = ["## 1. Planning quality", ""]
+    n = {k: len(v) for k, v in q["suites"].items()}
+    lines += [
+        f"Suites (`usv_guidance/suites.py`): paper cases ({n['paper']}), trap set "
+        f"({n['traps']}: U cups of 4 depths as polygons and 2 as circle groups, gates of "
+        "30-110 m, walls of 300-700 m, a goal 10/25 m beside an obstacle, rings whose gap "
+        "puts the Eq. (14) enclosure score at 0.45-0.75 at their centre), and "
+        f"{n['random']} seeded random fields of 20-45 circles (odd seeds: 35 % star polygons) "
+        "of 20-60 m between (0, 0) and (900, 900).", "",
+        "A case **succeeds** when the goal is reached within the goal tolerance, inside the step "
+        "budget, with no path segment entering an obstacle. The **path ratio** divides the path "
+        "length by the shortest collision-free path keeping the safety margin "
+        f"({q['clearance_m']:g} m): our own visibility graph (`usv_guidance/bench/optimal.py`: "
+        "circles as circumscribed 32-gons, polygons offset with circumscribed corner arcs, "
+        "tangent-pruned edges checked against the true obstacles in vectorised batches, "
+        "Dijkstra on heapq), cross-checked in the tests against closed forms and against "
+        "extremitypathfinder on the same outlines. Ratios are over successful cases only; a run "
+        "stops within the goal tolerance, so a ratio can sit a fraction of a percent under 1. "
+        "Heading change counts every step's turn; per 100 m divides by the path length.", "",
+    ]
+    if q.get("paper_random_limit"):
+        lines += [f"`improved-paper` (the paper's method alone) runs on the first "
+                  f"{q['paper_random_limit']} random fields only: it re-escapes until its step "
+                  "budget in most of them, at several seconds each.", ""]
+    for suite in ("paper", "traps", "random"):
+        rows = [r for r in q["summary"] if r["suite"] == suite]
+        lines += [f"### {_SUITE_TITLES[suite].capitalize()}", ""]
+        lines += _table(
+            ["planner", "cases", "success", "collisions (cases)", "ratio median / p90 / max",
+             "heading sum (median)", "per 100 m", "max turn", "final error", "escapes (ok)",
+             "time / case", "time / step"],
+            [[r["planner"], str(r["cases"]) + (f" (+{r['infeasible']} infeasible)"
+                                               if r["infeasible"] else ""),
+              _pct(r["success_rate"]), f"{r['collisions']} ({r['cases_with_collisions']})",
+              f"{_f(r['ratio_median'], 3)} / {_f(r['ratio_p90'], 3)} / {_f(r['ratio_max'], 2)}",
+              _f(r["heading_sum_median_deg"], 0, "°"), _f(r["heading_per_100m_median_deg"], 0,
+                                                           "°"),
+              _f(r["heading_max_median_deg"], 0, "°"), _f(r["final_error_median_m"], 1, " m"),
+              f"{r['escapes']} ({r['escapes_succeeded']})",
+              _f(r["compute_median_s"], 2, " s"), _f(r["step_median_ms"], 2, " ms")]
+             for r in rows])
+    lines += plots.add("quality_success.png", "Success rate by planner and suite",
+                       lambda ax: _plot_success(ax, q))
+    lines += plots.add("quality_ratio.png", "Path ratio to the optimum (successful cases)",
+                       lambda ax: _plot_ratio(ax, q))
+    for name, ex in q.get("examples", {}).items():
+        lines += plots.add(f"path_{name}.png", f"Paths on `{name}` (dashed: the optimum)",
+                           lambda ax, ex=ex: _plot_paths(ax, ex), size=(6.5, 6.5))
+    lines += _failures(q)
+    return lines
+
+
+def _failures(q: dict[str, Any]) -> list[str]:
+    bad = [c for c in q["cases"] if c["planner"] == "improved" and c["feasible"]
+           and not c["success"]]
+    lines = ["### Where `improved` fails", ""]
+    if not bad:
+        return lines + ["Nowhere: every feasible case succeeded.", ""]
+    lines += [f"{len(bad)} case(s); re-run one with `usv-guidance plan` after saving it with "
+              "`usv_guidance.suites.scenario_to_dict`.", ""]
+    rows = []
+    for c in bad:
+        why = []
+        if not c["reached"]:
+            why.append("goal not reached")
+        if c["collisions"]:
+            why.append(f"{c['collisions']} colliding segments")
+        rows.append([c["suite"], f"`{c['scenario']}`", ", ".join(why) or "final error",
+                     _f(c["final_error_m"], 1, " m"), str(c["steps"]),
+                     f"{c['escapes']} ({c['escapes_succeeded']})"])
+    return lines + _table(["suite", "scenario", "why", "final error", "steps", "escapes (ok)"],
+                          rows)
+
+
+def _plot_success(ax: Any, q: dict[str, Any]) -> None:
+    suites = ["paper", "traps", "random"]
+    planners = q["planners"]
+    w = 0.8 / len(planners)
+    for k, p in enumerate(planners):
+        vals = [(_summary(q, s, p) or {}).get("success_rate") or 0.0 for s in suites]
+        ax.bar(np.arange(3) + k * w, vals, w, label=p)
+    ax.axhline(0.98, color="k", ls=":", lw=1, label="goal 0.98")
+    ax.set_xticks(np.arange(3) + 0.4 - w / 2, suites)
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=8)
+
+
+def _plot_ratio(ax: Any, q: dict[str, Any]) -> None:
+    planners = q["planners"]
+    data = [[c["ratio"] for c in q["cases"] if c["planner"] == p and c["suite"] == "random"
+             and c["success"] and c["ratio"] is not None] or [np.nan] for p in planners]
+    ax.boxplot(data, showfliers=True)
+    ax.set_xticks(np.arange(1, len(planners) + 1), planners)
+    ax.axhline(1.08, color="k", ls=":", lw=1, label="goal 1.08")
+    ax.set_ylabel("path length / optimum (random fields)")
+    ax.legend(fontsize=8)
+
+
+def _plot_paths(ax: Any, ex: dict[str, Any]) -> None:
+    from matplotlib.patches import Circle, Polygon
+
+    for n, e, r in ex["circles"]:
+        ax.add_patch(Circle((e, n), r, color="0.55"))
+    for poly in ex["polygons"]:
+        ax.add_patch(Polygon([(v[1], v[0]) for v in poly], color="0.55"))
+    opt = np.array(ex["optimal"]).reshape(-1, 2)
+    if len(opt):
+        ax.plot(opt[:, 1], opt[:, 0], "k--", lw=1.2, label="optimum")
+    for name, path in ex["paths"].items():
+        p = np.array(path).reshape(-1, 2)
+        ax.plot(p[:, 1], p[:, 0], lw=1.2, label=name)
+        vt = np.array(ex["virtual_targets"].get(name, [])).reshape(-1, 2)
+        if len(vt):
+            ax.plot(vt[:, 1], vt[:, 0], "*", ms=7)
+    ax.plot(ex["start"][1], ex["start"][0], "ko", ms=6)
+    ax.plot(ex["goal"][1], ex["goal"][0], "k^", ms=7)
+    ax.set_aspect("equal")
+    ax.set_xlabel("east, m")
+    ax.set_ylabel("north, m")
+    ax.legend(fontsize=7, loc="upper left")
+
+
+# ---------------------------------------------------------------------- speed
+def _speed_section(part: dict[str, Any], plots: _Plots) -> list[str]:
+    s = part["data"]
+    lines = ["## 2. Speed", "", "### Planner step time", "",
+             f"`improved` stepped {s['step_count']} times along its own path through seeded "
+             "fields of small obstacles (2-6 m, so even 1000 leave the water mostly free), "
+             "timing each `Planner.step` call. Steps that ran a swarm search are counted apart "
+             "(\"search steps\"); the plain columns are the steps that did not.", ""]
+    lines += _table(
+        ["obstacles", "of which polygons", "median", "p99", "search steps", "search median",
+         "p99 of all steps"],
+        [[str(r["obstacles"]), str(r["polygons"]), _f(r["median_us"], 1, " us"),
+          _f(r["p99_us"], 1, " us"), str(r["search_steps"]),
+          _f(None if r["search_median_us"] is None else r["search_median_us"] / 1e3, 1, " ms"),
+          _f(r["all_p99_us"] / 1e3, 2, " ms")] for r in s["steps"]])
+    lines += plots.add("speed_steps.png", "Median planner step time against obstacle count",
+                       lambda ax: _plot_steps(ax, s))
+    lines += ["### One PSO escape search against pyswarms", "",
+              f"The first escape of `improved` on `{s['pso_case']}`: the same Eq. (15) "
+              "objective (one vectorised call per swarm) and the same initial swarm, with early "
+              "stopping off on both, so both make the same number of objective calls. *equal*: "
+              "pyswarms `GlobalBestPSO` with the same particles, calls, velocity clamp, box "
+              "bounds around our disc, inertia 0.9 -> 0.4 (its `lin_variation`; c1/c2 held at "
+              "1.5 since its `optimize` cannot pass their end values). *user*: pyswarms as its "
+              "docs show it (c1 0.5, c2 0.3, w 0.9, random start). *user, per-particle cost*: "
+              "the same with the cost written for one point and looped over the swarm. "
+              "*ours as configured*: with the configured early stop. pyswarms runs with "
+              "verbose off, in a spawned worker whose working directory is a temporary "
+              "directory (it writes report.log). Medians of repeated, interleaved runs.", ""]
+    lines += _table(
+        ["size", "particles x iters", "ours", "ours as configured", "objective alone",
+         "of which line of sight", "pyswarms equal", "ratio", "swarm overhead ratio", "pyswarms user", "ratio",
+         "user, per-particle cost", "ratio"],
+        [[p["size"], f"{p['particles']} x {p['iterations']}", _f(p["ours_ms"], 1, " ms"),
+          _f(p["ours_configured_ms"], 1, " ms"), _f(p["objective_ms"], 1, " ms"),
+          _f(p["objective_ms"] - p["objective_no_los_ms"], 1, " ms"),
+          _f(p["pyswarms_equal_ms"], 1, " ms"), _f(p["ratio_equal"], 2, "x"),
+          _f(p["overhead_ratio_equal"], 2, "x"), _f(p["pyswarms_user_ms"], 1, " ms"),
+          _f(p["ratio_user"], 2, "x"), _f(p["pyswarms_user_loop_ms"], 0, " ms"),
+          _f(p["ratio_user_loop"], 1, "x")] for p in s["pso"]])
+    lines += ["*objective alone*: the same number of objective calls on a fixed swarm. "
+              "*swarm overhead ratio*: (pyswarms - objective) / (ours - objective), the two "
+              "swarm implementations with the shared objective taken out. Best values found "
+              "(equal settings): " + ", ".join(
+                  f"{p['size']} ours {p['ours_value']:.4f} / pyswarms "
+                  f"{p['pyswarms_equal_value']:.4f}" for p in s["pso"]) + ".", ""]
+    lines += plots.add("speed_pso.png", "One escape search: ours against pyswarms",
+                       lambda ax: _plot_pso(ax, s))
+    return lines
+
+
+def _plot_steps(ax: Any, s: dict[str, Any]) -> None:
+    for share, label in ((False, "circles"), (True, "20 % polygons")):
+        rows = [r for r in s["steps"] if bool(r["polygons"]) == share]
+        ax.loglog([r["obstacles"] for r in rows], [r["median_us"] for r in rows], "o-",
+                  label=f"{label}, median")
+        ax.loglog([r["obstacles"] for r in rows], [r["p99_us"] for r in rows], "x:",
+                  label=f"{label}, p99")
+    ax.axhline(50.0, color="k", ls=":", lw=1, label="goal 50 us at 100")
+    ax.set_xlabel("obstacles")
+    ax.set_ylabel("step time, us")
+    ax.legend(fontsize=8)
+
+
+def _plot_pso(ax: Any, s: dict[str, Any]) -> None:
+    keys = [("ours_ms", "ours"), ("objective_ms", "objective alone"),
+            ("pyswarms_equal_ms", "pyswarms equal"), ("pyswarms_user_ms", "pyswarms user")]
+    w = 0.8 / len(keys)
+    for k, (key, label) in enumerate(keys):
+        ax.bar(np.arange(len(s["pso"])) + k * w, [p[key] for p in s["pso"]], w, label=label)
+    ax.set_xticks(np.arange(len(s["pso"])) + 0.4 - w / 2,
+                  [f"{p['size']} ({p['particles']}x{p['iterations']})" for p in s["pso"]])
+    ax.set_ylabel("ms per search")
+    ax.legend(fontsize=8)
+
+
+# ---------------------------------------------------------------------- closed loop
+def _loop_section(part: dict[str, Any], plots: _Plots) -> list[str]:
+    c = part["data"]
+    lines = ["## 3. Closed loop", ""]
+    if c.get("missing"):
+        return lines + [f"Not measured: {c['missing']}", ""]
+    lines += [c.get("method", ""), ""]
+    lines += _table(
+        ["scenario", "reached", "hull contacts", "sim path", "offline path", "difference",
+         "heading sum sim / offline", "final error sim", "max deviation from offline",
+         "sim time", "wall time"],
+        [[f"`{r['scenario']}`", _f(r["reached"]), str(r["collisions"]),
+          _f(r["path_length_m"], 0, " m"), _f(r["offline_length_m"], 0, " m"),
+          _pct(r["length_diff"]), f"{_f(r['heading_sum_deg'], 0, '°')} / "
+          f"{_f(r['offline_heading_sum_deg'], 0, '°')}", _f(r["final_error_m"], 1, " m"),
+          _f(r["max_deviation_m"], 1, " m"), _f(r["sim_s"], 0, " s"), _f(r["wall_s"], 1, " s")]
+         for r in c["cases"]])
+    lat, rtf = c["latency"], c["realtime_factor"]
+    lines += [f"**Loop latency** (position message received -> setpoint sent), over "
+              f"{lat['samples']} ticks: p50 {lat['p50_ms']:.3f} ms, p99 {lat['p99_ms']:.3f} ms, "
+              f"max {lat['max_ms']:.3f} ms.", "",
+              f"**Mock SITL real-time factor** (sim seconds per wall second, as fast as "
+              f"possible): median {rtf['median']:.0f}x, min {rtf['min']:.0f}x over "
+              f"{rtf['runs']} runs.", ""]
+    for name, ex in c.get("examples", {}).items():
+        lines += plots.add(f"loop_{name}.png", f"`{name}`: sim truth against the offline plan",
+                           lambda ax, ex=ex: _plot_paths(ax, ex), size=(6.5, 6.5))
+    return lines
+
+
+# ---------------------------------------------------------------------- sweep
+_AXIS_TITLES = {"k_att": "K_att (attraction gain)", "k_rep": "K_rep (improved repulsion gain)",
+                "rho0_m": "rho0 (repulsion range)",
+                "pso_size": "PSO size (particles x iterations, normal / severe)"}
+
+
+def _sweep_section(part: dict[str, Any], plots: _Plots) -> list[str]:
+    w = part["data"]
+    lines = ["## 4. Parameter sensitivity", "",
+             f"`{w['planner']}` over {len(w['scenarios'])} cases (the quick trap set and the "
+             "first random fields), one axis at a time with the others at their defaults; "
+             "**bold** is the default. Each (grid point, case) is a job for a process pool "
+             "over every core; `usv_guidance.bench.sweep.run_sweep(..., mapper=...)` takes any "
+             "`Executor.map` (Dask's `client.get_executor().map`, Ray's) instead.", ""]
+    rows = []
+    for r in w["rows"]:
+        b = "**" if r["is_default"] else ""
+        rows.append([_AXIS_TITLES[r["axis"]], f"{b}{r['value']}{b}", f"x{r['factor']:g}",
+                     f"{b}{_pct(r['success_rate'])}{b}", f"{b}{_f(r['ratio_median'], 3)}{b}",
+                     str(r["collisions"])])
+    lines += _table(["parameter", "value", "of default", "success", "median ratio",
+                     "collisions"], rows)
+    lines += plots.add("sweep.png", "Sensitivity (filled marker: the default)",
+                       lambda axes: _plot_sweep(axes, w), size=(10, 4), ncols=2)
+    return lines
+
+
+def _plot_sweep(axes: Any, w: dict[str, Any]) -> None:
+    for axis in _AXIS_TITLES:
+        rows = [r for r in w["rows"] if r["axis"] == axis]
+        x = [r["factor"] for r in rows]
+        for ax, key in zip(axes, ("success_rate", "ratio_median"), strict=True):
+            y = [np.nan if r[key] is None else r[key] for r in rows]
+            line, = ax.semilogx(x, y, "o-", mfc="none", label=axis)
+            d = [r for r in rows if r["is_default"]]
+            if d and d[0][key] is not None:
+                ax.plot([1.0], [d[0][key]], "o", color=line.get_color())
+    axes[0].set_ylabel("success rate")
+    axes[1].set_ylabel("median path ratio")
+    for ax in axes:
+        ax.set_xlabel("factor of the default")
+        ax.legend(fontsize=8)
+
+
+# ---------------------------------------------------------------------- closing note
+def _closing(parts: dict[str, dict[str, Any]], gl: list[Goal]) -> list[str]:
+    lines = ["## Closing note", ""]
+    missed = [g for g in gl if g.met is False]
+    if not missed:
+        lines.append("Every measured goal is met.")
+    for g in missed:
+        lines.append(f"- **{g.name}** missed ({g.gap}). {_why(g, parts)}")
+    unmeasured = [g for g in gl if g.met is None]
+    for g in unmeasured:
+        lines.append(f"- **{g.name}**: not measured ({g.measured}).")
+    return lines + [""]
+
+
+def _why(g: Goal, parts: dict[str, dict[str, Any]]) -> str:
+    """A reason drawn from the data of this very run."""
+    q = parts.get("quality", {}).get("data")
+    s = parts.get("speed", {}).get("data")
+    if g.name.startswith("PSO") and s:
+        share = max(p["objective_ms"] / p["ours_ms"] for p in s["pso"])
+        bound = max(p["pyswarms_equal_ms"] / p["objective_ms"] for p in s["pso"])
+        los = max(1 - p["objective_no_los_ms"] / p["objective_ms"] for p in s["pso"])
+        return (f"Both searches make the same objective calls, and those take up to "
+                f"{_pct(share)} of ours, so even a swarm update that cost nothing could beat "
+                f"pyswarms by at most {bound:.2f}x here (pyswarms' time over the objective's "
+                "alone): 3x at equal objective calls is out of reach of any swarm code. The "
+                "swarm machinery alone is compared in the overhead-ratio column. A faster "
+                "escape needs a cheaper objective (its line-of-sight segment test is "
+                f"{_pct(los)} of it) or fewer calls (the configured early stop).")
+    if g.name.startswith("median planner step") and s:
+        row = next(r for r in s["steps"] if r["obstacles"] == 100 and r["polygons"] == 0)
+        small = next(r for r in s["steps"] if r["obstacles"] == 10 and r["polygons"] == 0)
+        return (f"At 10 obstacles the step already takes {small['median_us']:.0f} us, against "
+                f"{row['median_us']:.0f} us at 100: the cost is mostly fixed per call (Python "
+                "and numpy call overhead on small arrays), not per obstacle.")
+    if g.name.startswith("improved success") and q:
+        bad = [c for c in q["cases"] if c["planner"] == "improved" and c["feasible"]
+               and not c["success"] and c["suite"] in ("random", "traps")]
+        fams: dict[str, int] = {}
+        for c in bad:
+            fam = c["scenario"].rsplit("_", 1)[0] if c["suite"] == "traps" else c["suite"]
+            fams[fam] = fams.get(fam, 0) + 1
+        return ("Failures by family: " + ", ".join(f"{k} {v}" for k, v in fams.items()) +
+                " (listed under 'Where improved fails').")
+    if g.name.startswith("improved median path ratio") and q:
+        rnd = _summary(q, "random", "improved")
+        ok = [c for c in q["cases"] if c["planner"] == "improved" and c["suite"] == "random"
+              and c["success"]]
+        clear = float(np.median([c["min_clearance_m"] for c in ok])) if ok else math.nan
+        esc = [c["ratio"] for c in ok if c["escapes"]]
+        free = [c["ratio"] for c in ok if not c["escapes"]]
+        return (f"Escapes cost length: the {len(esc)} successful random fields with an escape "
+                f"have a median ratio {_f(float(np.median(esc)) if esc else None, 3)}, the "
+                f"{len(free)} without one {_f(float(np.median(free)) if free else None, 3)}. "
+                f"The paths also keep a median smallest clearance of {clear:.1f} m where the "
+                f"optimum keeps {q['clearance_m']:g} m: repulsion acts out to rho0, so the APF "
+                "path rounds obstacles wide, and it turns "
+                f"{rnd['heading_per_100m_median_deg']:.0f}° per 100 m (median).")
+    if g.name.startswith("traditional") and q:
+        return "The trap set's traps do not stall the plain APF as often as intended."
+    return ""
+
+
+# ---------------------------------------------------------------------- plots
+class _Plots:
+    """Draws figures into ``bench_dir`` and returns the markdown lines that embed them."""
+
+    def __init__(self, bench_dir: Path, rel: str) -> None:
+        self.dir = bench_dir
+        self.rel = rel
+        try:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+
+            self.plt: Any = plt
+        except ModuleNotFoundError:
+            self.plt = None
+
+    def add(self, name: str, title: str, draw: Callable[[Any], None],
+            size: tuple[float, float] = (7.0, 4.0), ncols: int = 1) -> list[str]:
+        if self.plt is None:
+            return [f"*({title}: plot skipped, matplotlib is not installed.)*", ""]
+        fig, ax = self.plt.subplots(1, ncols, figsize=size)
+        try:
+            draw(ax)
+            fig.suptitle(title, fontsize=10)
+            fig.tight_layout()
+            fig.savefig(self.dir / name, dpi=90)
+        finally:
+            self.plt.close(fig)
+        return [f"![{title}]({self.rel}/{name})", ""]
+
+
+def part_meta(part: str, command: str, started: float, quick: bool, repo: Path) -> dict[str, Any]:
+    """The metadata saved with a part."""
+    now = dt.datetime.now(dt.timezone.utc)
+    return {"part": part, "command": command, "quick": quick,
+            "finished": now.strftime("%Y-%m-%d %H:%M"),
+            "duration_s": max(0.0, now.timestamp() - started), "machine": machine_info(),
+            **git_state(repo), "argv": sys.argv[1:]}
