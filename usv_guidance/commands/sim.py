@@ -72,11 +72,16 @@ def main(args: argparse.Namespace) -> int:
     try:
         asyncio.run(sitl.run())
     finally:
-        rtf = sitl.t_s / sitl.wall_s if sitl.wall_s > 0 else float("nan")
-        hits = sitl.truth.collisions
-        print(f"mock SITL: stopped at {sitl.t_s:.1f} s sim time ({rtf:.0f}x real time), "
-              f"{len(hits)} collision{'s' if len(hits) != 1 else ''}", flush=True)
-        for c in hits:
-            print(f"  collision at t={c.t_s:.2f} s ({c.n_m:.1f}, {c.e_m:.1f}) with obstacle "
-                  f"{c.obstacle}, depth {c.depth_m:.2f} m")
+        if sitl.t_s > 0:
+            _summary(sitl)
     return 0
+
+
+def _summary(sitl: MockSitl) -> None:
+    rtf = sitl.t_s / sitl.wall_s if sitl.wall_s > 0 else float("nan")
+    hits = sitl.truth.collisions
+    print(f"mock SITL: stopped at {sitl.t_s:.1f} s sim time ({rtf:.0f}x real time), "
+          f"{len(hits)} collision{'s' if len(hits) != 1 else ''}", flush=True)
+    for c in hits:
+        print(f"  collision at t={c.t_s:.2f} s ({c.n_m:.1f}, {c.e_m:.1f}) with obstacle "
+              f"{c.obstacle}, depth {c.depth_m:.2f} m")
