@@ -351,10 +351,12 @@ class GuidanceService:
         while True:
             mission = await self._load_mission()
             await self._fly(mission)
-            if self.one_shot:
+            if self.one_shot or not cfg.start_on_guided:
+                self._finish(self.report.outcome, self.report.reason)
                 raise _Finished
+            # Long-running: the next mission comes from the autopilot, on the next GUIDED.
             await self._wait_for(lambda s: not s.guided, 0.0, "")
-            self.mission = None  # the next one comes from the autopilot
+            self.mission = None
 
     # ------------------------------------------------------------------ mission
     async def _load_mission(self) -> Mission:
@@ -513,8 +515,7 @@ class GuidanceService:
                      duration_s=self.clock.now() - self._start_time)
         self._say("usv-guidance: mission complete")
         self.report.duration_s = self.clock.now() - self._start_time
-        if self.one_shot:
-            self._finish("reached", "every leg reached")
+        self.report.outcome, self.report.reason = "reached", "every leg reached"
 
     def _make_setpoint(self, pos: np.ndarray, step: Any, goal: np.ndarray) -> Setpoint | None:
         cfg = self.config
@@ -563,12 +564,12 @@ class GuidanceService:
         self._paused = "pilot"  # from here on `streaming` is False: no further setpoint
         self._record("mode_change", to=state.mode_name, by="pilot", action="stop streaming")
         if not self.config.resume_on_guided:
-            self._flying = False
+            self._flying = False  # the plan loop ends this mission
             self._target = None
             self._position.set()
             self.report.duration_s = self.clock.now() - self._start_time
-            if self.one_shot:
-                self._finish("aborted", f"pilot switched to {state.mode_name}")
+            self.report.outcome = "aborted"
+            self.report.reason = f"pilot switched to {state.mode_name}"
 
     async def _supervise(self) -> None:
         """Staleness: stop and HOLD past the timeout; resume once fresh (called per tick)."""

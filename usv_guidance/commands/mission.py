@@ -1,0 +1,48 @@
+"""``usv-guidance mission start``: fly one mission from the command line, then exit.
+
+``--set-guided`` switches the autopilot to GUIDED and ``--arm`` arms it; without them the
+operator does both (the command waits, bounded by ``service.ready_timeout_s`` when set). Exit 0
+with a summary once every leg is reached (the boat is left in HOLD or LOITER, as configured), 1
+on failure (a pilot took over, the link or a command failed, stopped by a signal), 2 on bad
+input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+from pathlib import Path
+
+from ._session import add_common_arguments, fly, prepare, print_record
+
+__all__ = ["register", "main"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("mission", help="one-shot missions (mission start M.yaml)")
+    sub = p.add_subparsers(dest="mission_command", metavar="ACTION", required=True)
+    s = sub.add_parser(
+        "start",
+        help="fly a mission file to its end, then exit",
+        description="Fly M.yaml (scenario format: goal/goals, obstacles) with the guidance "
+        "service and exit: 0 reached, 1 failed, 2 bad input.",
+    )
+    s.add_argument("mission", type=Path, metavar="M.yaml", help="mission file")
+    add_common_arguments(s)
+    s.add_argument("--arm", action="store_true", help="arm the autopilot first")
+    s.add_argument("--set-guided", action="store_true", help="switch the autopilot to GUIDED")
+    s.set_defaults(func=main)
+    return p
+
+
+def main(args: argparse.Namespace) -> int:
+    session = prepare(args, mission_path=args.mission, name=f"mission-{args.mission.stem}",
+                      connect=args.connect)
+    assert session.endpoint is not None
+    report, paths = asyncio.run(fly(session, endpoint=session.endpoint, one_shot=True,
+                                    set_guided=args.set_guided, arm=args.arm,
+                                    on_record=print_record))
+    print(f"mission {args.mission.stem}: {report.outcome} ({report.reason}), "
+          f"{report.legs_reached}/{report.legs} legs, {report.escapes} escapes, "
+          f"{report.setpoints_sent} setpoints, {report.duration_s:.0f} s; log {paths.events}")
+    return 0 if report.reached else 1
