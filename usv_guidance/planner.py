@@ -532,6 +532,7 @@ class ImprovedPlanner(Planner):
                 points, q, self.goal, self.obstacles, cfg.apf, pso.weights,
                 improved=self.improved, extra_potential=extra, margin_m=margin,
                 line_of_sight=cfg.escape.line_of_sight,
+                sector=(sector.start, sector.width) if pso.sector_constraint else None,
             )
 
         res = minimize(objective, swarm, q, radius, iters, pso, self.rng)

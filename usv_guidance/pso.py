@@ -71,6 +71,7 @@ class PsoParams:
                                                                 "max": 2.0})
     patience: int = field(default=12, metadata={"min": 1})
     tolerance: float = field(default=1e-6, metadata={"min": 0.0})
+    sector_constraint: bool = False
     weights: EscapeWeights = field(default_factory=EscapeWeights)
 
 
@@ -176,6 +177,7 @@ def virtual_target_cost(
     extra_potential: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
     margin_m: float = 0.0,
     line_of_sight: bool = False,
+    sector: tuple[float, float] | None = None,
 ) -> np.ndarray:
     """Eq. (15): val = w_p U_p/1e5 + w_d (d/rho0 - 1.5)^2 - w_a (1 - cos theta) - lambda.
 
@@ -185,7 +187,9 @@ def virtual_target_cost(
     with ``line_of_sight``, is one the vessel cannot see from the minimum (an improvement on the
     paper: a target behind an obstacle draws the vessel into it); ``weights.w_g`` > 0 adds the
     detour length via the particle (another improvement). ``extra_potential`` adds a
-    field (potential (P,), force (P, 2)), e.g. the remembered minima. -> (P,).
+    field (potential (P,), force (P, 2)), e.g. the remembered minima. With ``sector`` =
+    (start, width) in radians, a particle whose bearing from the minimum lies outside the free
+    sector of step 3 is infeasible (step 4's intent made a constraint). -> (P,).
     """
     p = np.asarray(points, dtype=float)
     m = np.asarray(minimum, dtype=float)
@@ -212,6 +216,9 @@ def virtual_target_cost(
         via = d_cur + np.sqrt((ahead * ahead).sum(-1)) - float(np.hypot(*(goal - m)))
         val = val + weights.w_g * via / apf.rho0_m
     bad = clear[:-1] < margin_m
+    if sector is not None:
+        bearing = np.arctan2(-back[:, 1], -back[:, 0])
+        bad |= np.mod(bearing - sector[0], 2.0 * np.pi) > sector[1]
     if line_of_sight and len(obstacles):
         bad |= obstacles.segment_clearance(m, p) < margin_m
     return np.where(bad, INFEASIBLE, val)
