@@ -39,6 +39,7 @@ planner:
     max_velocity_fraction: 0.2  # velocity clamp as a fraction of the search radius per iteration
     patience: 12             # stop early when gbest has not improved for this many iterations
     tolerance: 1.0e-6        # relative improvement of gbest that counts as progress
+    sector_constraint: false # option: only targets inside the free sector (step 4 as a hard rule; measured worse)
     weights:
       w_p: 1.0               # Eq. 15 weight of the potential U_p / 1e5
       w_d: 1.0               # Eq. 15 weight of (d_cur / rho0 - 1.5)^2
