@@ -75,6 +75,7 @@ class EscapeParams:
     minima_gain: float = field(default=3.0, metadata={"min": 0.0})
     minima_sigma_m: float = field(default=40.0, metadata={"min": 0.0, "min_exclusive": True})
     line_of_sight: bool = True
+    redetect: bool = True
     boundary_fallback: bool = True
     revisit_radius_m: float = field(default=30.0, metadata={"min": 0.0})
     follow_distance_m: float = field(default=8.0, metadata={"min": 0.0, "min_exclusive": True})
@@ -300,8 +301,9 @@ class Planner:
             if outcome is not None:
                 events += self._end_escape(q, tt, outcome)
         hist = self._history
-        following = self._escape is not None and self._escape.follow_side != 0
-        trapped = not following and len(hist) == hist.maxlen and is_trapped(
+        esc = self._escape
+        watching = esc is None or (esc.follow_side == 0 and cfg.escape.redetect)
+        trapped = watching and len(hist) == hist.maxlen and is_trapped(
             np.asarray(hist), q, step, math.hypot(f[0], f[1]),
             ratio=cfg.trap.displacement_ratio, force_epsilon=cfg.trap.force_epsilon,
         )

@@ -57,6 +57,7 @@ planner:
     minima_gain: 3.0         # bump slope ~ 3 x the attraction that made the minimum
     minima_sigma_m: 40.0     # bump width, m: a fraction of rho0 so it does not block passages
     line_of_sight: true      # improvement: the target must be visible from the minimum
+    redetect: true           # a trap while heading for the target fails the escape and re-plans (off: measured worse)
     boundary_fallback: true  # improvement: a repeat trap follows the boundary instead (tangent bug)
     revisit_radius_m: 30.0   # a trap this close to an earlier one on the leg is a repeat
     follow_distance_m: 8.0   # boundary-following stand-off, m (tuned on random fields: 1.10 vs 1.13 at 15 m)
