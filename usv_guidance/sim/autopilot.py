@@ -70,7 +70,8 @@ _CMD = {"NAV_WAYPOINT": 16, "NAV_LOITER_UNLIM": 17, "NAV_RETURN_TO_LAUNCH": 20,
         "DO_SET_MODE": 176, "DO_CHANGE_SPEED": 178, "DO_SET_HOME": 179, "DO_REPOSITION": 192,
         "DO_SET_MISSION_CURRENT": 224, "MISSION_START": 300, "COMPONENT_ARM_DISARM": 400,
         "GET_HOME_POSITION": 410, "GET_MESSAGE_INTERVAL": 510, "SET_MESSAGE_INTERVAL": 511,
-        "REQUEST_MESSAGE": 512, "REQUEST_AUTOPILOT_CAPABILITIES": 520}
+        "REQUEST_MESSAGE": 512, "REQUEST_AUTOPILOT_CAPABILITIES": 520,
+        "DO_SET_GLOBAL_ORIGIN": 611}
 _FORCE_ARM, _FORCE_ARM_DISARM = 2989, 21196
 # Commands that carry a location: as COMMAND_LONG they have no frame -> UNSUPPORTED (contract §3)
 _LOCATION_COMMANDS = {192}  # DO_REPOSITION
@@ -171,6 +172,10 @@ class Autopilot:
         self.hooks: list[Callable[[Autopilot], None]] = []  # called after every step
         self._after_ack: list[mav.MAVLink_message] = []  # sent right after a COMMAND_ACK
         self._text_id = 0
+        # MAVLink 2 signing key applied to every link (SETUP_SIGNING); the socket server reads
+        # it after each message and re-keys its codecs, as GCS_Signing does for all channels.
+        self.signing_key: bytes | None = None
+        self.signing_timestamp = 0
         self._limits_key: tuple[int, float | None] | None = None
         self._limits_cache: NavLimits | None = None
 
@@ -207,7 +212,7 @@ class Autopilot:
     def handle(self, msg: mav.MAVLink_message, link_id: int) -> None:
         """Apply one decoded message from a peer on ``link_id``; replies are queued."""
         kind = msg.get_type()
-        if not self._addressed_to_me(msg):
+        if not self._addressed_to_me(msg) or not self._accept_packet(msg):
             return
         handler = _HANDLERS.get(kind)
         if handler is not None:
@@ -521,6 +526,15 @@ class Autopilot:
         tc = getattr(msg, "target_component", 0)
         return ts in (0, self.sysid) and tc in (0, 1)
 
+    def _accept_packet(self, msg: mav.MAVLink_message) -> bool:
+        """GCS_MAVLINK::accept_packet(): with SYSID_ENFORCE only the GCS, our own sysid
+        (companions) and radios get through."""
+        if self.params["SYSID_ENFORCE"] < 1:
+            return True
+        src = msg.get_srcSystem()
+        return src in (int(self.params["SYSID_MYGCS"]), self.sysid) or msg.get_type() in (
+            "RADIO_STATUS", "RADIO")
+
     def _reply(self, link_id: int, msg: mav.MAVLink_message) -> None:
         self._links[link_id].out.append(msg)
 
@@ -650,6 +664,11 @@ class Autopilot:
         if out is not None:
             self._after_ack.append(out)
         return ACCEPTED
+
+    def _cmd_set_global_origin(self, msg, link_id: int, is_int: bool) -> int:
+        """DENIED for a bad location, else FAILED: the EKF origin is set once, at boot."""
+        lat, lon = (msg.x, msg.y) if is_int else (round(msg.param5 * 1e7), round(msg.param6 * 1e7))
+        return FAILED if _valid_latlon(lat, lon) and (lat or lon) else DENIED
 
     def _cmd_get_home(self, msg, link_id: int, is_int: bool) -> int:
         self._after_ack.append(self._home_position())
@@ -835,6 +854,19 @@ class Autopilot:
             reply[3], reply[4], reply[12] = 129, 1, 10  # NAK, size 1, FileNotFound
         self._reply(link_id, mav.MAVLink_file_transfer_protocol_message(
             0, msg.get_srcSystem(), msg.get_srcComponent(), reply))
+
+    def _on_setup_signing(self, msg, link_id: int) -> None:
+        """GCS_MAVLINK::handle_setup_signing(): one key for every link, no ack; an all-zero
+        key with timestamp 0 turns signing off. Refused while armed."""
+        if self.armed:
+            self.send_text(CRITICAL, "ERROR: Won't setup signing when armed")
+            return
+        key = bytes(msg.secret_key)
+        if not any(key) and msg.initial_timestamp == 0:
+            self.signing_key = None
+        else:
+            self.signing_key = key
+            self.signing_timestamp = int(msg.initial_timestamp)
 
     def _on_manual_control(self, msg, link_id: int) -> None:
         self._note_gcs(msg)
@@ -1119,6 +1151,7 @@ _HANDLERS: dict[str, Callable[[Autopilot, mav.MAVLink_message, int], None]] = {
     "PARAM_SET": Autopilot._on_param_set,
     "TIMESYNC": Autopilot._on_timesync,
     "FILE_TRANSFER_PROTOCOL": Autopilot._on_ftp,
+    "SETUP_SIGNING": Autopilot._on_setup_signing,
 }
 
 _COMMANDS: dict[int, Callable[[Autopilot, mav.MAVLink_message, int, bool], int]] = {
@@ -1132,6 +1165,7 @@ _COMMANDS: dict[int, Callable[[Autopilot, mav.MAVLink_message, int, bool], int]]
     _CMD["DO_SET_MISSION_CURRENT"]: Autopilot._cmd_set_mission_current,
     _CMD["REQUEST_MESSAGE"]: Autopilot._cmd_request_message,
     _CMD["GET_HOME_POSITION"]: Autopilot._cmd_get_home,
+    _CMD["DO_SET_GLOBAL_ORIGIN"]: Autopilot._cmd_set_global_origin,
     _CMD["REQUEST_AUTOPILOT_CAPABILITIES"]: Autopilot._cmd_capabilities,
     _CMD["SET_MESSAGE_INTERVAL"]: Autopilot._cmd_set_interval,
     _CMD["GET_MESSAGE_INTERVAL"]: Autopilot._cmd_get_interval,

@@ -105,6 +105,11 @@ class MockSitl:
     wait_for_peer : until the first packet arrives on any link, run at real time (at most
         speedup 1) so the clock does not race ahead of a client that is still starting; the
         boat streams telemetry meanwhile, so clients that wait for a heartbeat connect.
+    signing_key : a stored MAVLink 2 signing key (32 bytes), as if SETUP_SIGNING had been
+        received before boot. With a key, every outgoing packet is signed; the first endpoint
+        (ArduPilot's channel 0, the "secure" one) still accepts unsigned packets, the others
+        accept only correctly signed ones (and RADIO_STATUS). SETUP_SIGNING at run time
+        re-keys every link (refused while armed); an all-zero key turns signing off.
 
     Use
     ---
@@ -135,7 +140,7 @@ class MockSitl:
                  config: SimConfig | None = None, *, seed: int = 0, speedup: float = 1.0,
                  endpoints: Sequence[str] | None = None, instance: int = 0,
                  truth_path: str | Path | None = None, duration_s: float | None = None,
-                 wait_for_peer: bool = True) -> None:
+                 wait_for_peer: bool = True, signing_key: bytes | None = None) -> None:
         if speedup < 0 or not math.isfinite(speedup):
             raise ConfigError("<cli>", "--speedup", f"expected a number >= 0, got {speedup}")
         if instance < 0 or instance > 200:
@@ -160,6 +165,11 @@ class MockSitl:
         self.duration_s = duration_s
         self.wait_for_peer = wait_for_peer
         self.autopilot = build_autopilot(scenario, config, seed=seed, truth_path=truth_path)
+        if signing_key is not None:
+            if len(signing_key) != 32:
+                raise ConfigError("<cli>", "signing_key",
+                                  f"expected 32 bytes, got {len(signing_key)}")
+            self.autopilot.signing_key = bytes(signing_key)
         # mission upload resend/cancel timers in wall terms (speedup 0 runs ~500x)
         self.autopilot.mission.time_scale = max(self.speedup, 1.0) if self.speedup else 1000.0
         self.addresses: list[tuple[str, int] | None] = []
@@ -255,25 +265,20 @@ class MockSitl:
     async def _loop(self, transports: list[Transport], readers: list[asyncio.Task]) -> None:
         ap = self.autopilot
         inbound: list[tuple[int, list]] = []
-        codecs = []
-        for t in transports:
-            link = ap.add_link()
-            codec = MavlinkCodec(ap.sysid, 1)
-            codecs.append((link, codec, t))
+        codecs = [(ap.add_link(), MavlinkCodec(ap.sysid, 1), t) for t in transports]
+        keyed = self._apply_signing(codecs, None)
+        for link, codec, t in codecs:
             readers.append(asyncio.create_task(self._reader(link, codec, t, inbound),
                                                name=f"usv-guidance.mock-sitl.rx{link}"))
         end_us = None if self.duration_s is None else round(self.duration_s * 1e6)
         peer_seen = not self.wait_for_peer
         wall0 = time.monotonic()
         sim0 = 0
-        idle_texts = len(ap.statustexts)
+        logged = len(ap.statustexts)
         while not self._stop.is_set() and (end_us is None or ap.t_us < end_us):
             if inbound:
-                batch = inbound[:]
-                inbound.clear()
-                for link, msgs in batch:
-                    for msg in msgs:
-                        ap.handle(msg, link)
+                self._apply(inbound)
+                keyed = self._apply_signing(codecs, keyed)
                 if not peer_seen:
                     peer_seen = True
                     wall0, sim0 = time.monotonic(), ap.t_us
@@ -282,17 +287,37 @@ class MockSitl:
                 data = codec.encode_all(ap.outgoing(link))
                 if data:
                     t.send(data)
-            for st in ap.statustexts[idle_texts:]:
+            for st in ap.statustexts[logged:]:
                 log.info("STATUSTEXT %d: %s", st.severity, st.text)
-            idle_texts = len(ap.statustexts)
+            logged = len(ap.statustexts)
             speed = self.speedup if peer_seen else (min(self.speedup, 1.0) or 1.0)
-            if speed > 0:
-                ahead = (ap.t_us - sim0) / 1e6 / speed - (time.monotonic() - wall0)
-                await asyncio.sleep(ahead if ahead > 0.001 else 0)
-            else:
-                await asyncio.sleep(0)
+            ahead = (ap.t_us - sim0) / 1e6 / speed - (time.monotonic() - wall0) if speed else 0
+            await asyncio.sleep(ahead if ahead > 0.001 else 0)  # always yield: serve sockets
             if peer_seen:
                 self.wall_s = time.monotonic() - wall0
+
+    def _apply(self, inbound: list[tuple[int, list]]) -> None:
+        """Hand every message received since the last tick to the autopilot, in order."""
+        batch = inbound[:]
+        inbound.clear()
+        for link, msgs in batch:
+            for msg in msgs:
+                self.autopilot.handle(msg, link)
+
+    def _apply_signing(self, codecs: list, current: bytes | None) -> bytes | None:
+        """Re-key every link's codec when the autopilot's signing key changed."""
+        key = self.autopilot.signing_key
+        if key == current:
+            return current
+        for link, codec, _ in codecs:
+            if key is None:
+                codec.disable_signing()
+            else:
+                ts = self.autopilot.signing_timestamp or None
+                codec.set_signing(key, accept_unsigned=link == 0, link_id=link,
+                                  initial_timestamp=ts)
+        log.info("mock SITL: MAVLink 2 signing %s", "on" if key else "off")
+        return key
 
     @staticmethod
     async def _reader(link: int, codec: MavlinkCodec, t: Transport,
