@@ -113,3 +113,22 @@ def test_contact_is_finite() -> None:
     f = total_force(q, GOAL, CIRCLES, PARAMS, improved=True)
     assert np.isfinite(f).all()
     assert (f[:, 1] > 0).all()  # pushed out eastward
+
+
+@pytest.mark.parametrize("improved", [False, True], ids=["traditional", "improved"])
+def test_point_field_equals_field_at(improved: bool) -> None:
+    """The planner's fast single-point field is Eq. (1)-(11) exactly, circles and polygons."""
+    from usv_guidance.potential import PointField
+
+    rng = np.random.default_rng(9)
+    pf = PointField(MIXED)
+    for q in rng.uniform(250.0, 600.0, size=(300, 2)):
+        u, f, clear = pf(q, GOAL, PARAMS, improved=improved)
+        u2, f2, clear2 = field_at(q, GOAL, MIXED, PARAMS, improved=improved)
+        assert u == pytest.approx(float(u2), rel=1e-12, abs=1e-9)
+        np.testing.assert_allclose(f, f2, rtol=1e-12, atol=1e-9)
+        assert clear <= clear2 + 1e-9  # exact within rho0, a lower bound beyond
+        if clear2 <= PARAMS.rho0_m:
+            assert clear == pytest.approx(float(clear2))
+    u, f, clear = PointField(Obstacles())(np.zeros(2), GOAL, PARAMS, improved=improved)
+    assert clear == np.inf and f.tolist() == [900.0, 900.0]

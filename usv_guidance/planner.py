@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from .obstacles import Obstacles
-from .potential import ApfParams, field_at
+from .potential import ApfParams, PointField, field_at
 from .pso import INFEASIBLE, PsoParams, minimize, seed_swarm, virtual_target_cost
 from .trap import enclosure_score, free_sector, is_trapped
 
@@ -245,6 +245,7 @@ class Planner:
             self.name = name
         self.config = config
         self.obstacles = obstacles
+        self._point_field = PointField(obstacles)
         self.goal = _point(goal)
         self.rng = np.random.default_rng(seed)
         self._history: deque[tuple[float, float]] = deque(maxlen=config.trap.history)
@@ -272,6 +273,7 @@ class Planner:
     def set_obstacles(self, obstacles: Obstacles) -> None:
         """Replace the obstacle set (e.g. a downloaded fence); the escape state is kept."""
         self.obstacles = obstacles
+        self._point_field = PointField(obstacles)
 
     def step(self, position: Any, *, heading: float | None = None, speed: float | None = None,
              t: float | None = None, step_m: float | None = None) -> PlannerStep:
@@ -304,7 +306,7 @@ class Planner:
         esc = self._escape
         watching = esc is None or (esc.follow_side == 0 and cfg.escape.redetect)
         trapped = watching and len(hist) == hist.maxlen and is_trapped(
-            np.asarray(hist), q, step, math.hypot(f[0], f[1]),
+            hist, q, step, math.hypot(f[0], f[1]),
             ratio=cfg.trap.displacement_ratio, force_epsilon=cfg.trap.force_epsilon,
         )
         hist.append((q[0], q[1]))
@@ -333,12 +335,11 @@ class Planner:
     # ------------------------------------------------------------------ shared machinery
     def _field(self, q: np.ndarray) -> tuple[float, np.ndarray, float]:
         """Potential, force and clearance at q, with the remembered minima's bumps."""
-        u, f, clear = field_at(q, self.goal, self.obstacles, self.config.apf,
-                               improved=self.improved)
+        u, f, clear = self._point_field(q, self.goal, self.config.apf, improved=self.improved)
         if len(self._minima):
             mu, mf = self._minima_field(q)
-            u, f = u + mu, f + mf
-        return float(u), f, float(clear)
+            u, f = u + float(mu), f + mf
+        return u, f, clear
 
     def _minima_field(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A Gaussian bump of potential on each escaped minimum (an improvement).

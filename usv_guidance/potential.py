@@ -29,6 +29,7 @@ __all__ = [
     "total_potential",
     "total_force",
     "field_at",
+    "PointField",
 ]
 
 _EPS = 1e-12
@@ -127,6 +128,58 @@ def field_at(
     dist, normal = obstacles.nearest(q)
     u_rep, f_rep = _repulsion(dist, normal, to_goal, rho_g, params, improved)
     return u + u_rep, f + f_rep, dist.min(-1)
+
+
+class PointField:
+    """Eq. (1)-(11) at one point, fast: what a planner step needs, equal to ``field_at``.
+
+    Built once per obstacle set. Only the obstacles within rho0 contribute (Eq. 3/8 are zero
+    beyond), so circles are screened with one vectorised distance and polygons by their
+    bounding circles; the generic ``field_at`` then runs on the few that repel. The clearance
+    returned is exact for circles and a lower bound (never more) for polygons beyond rho0.
+    """
+
+    def __init__(self, obstacles: Obstacles) -> None:
+        self.obstacles = obstacles
+        self._c = obstacles.centers
+        self._r = obstacles.radii
+        self._pref = obstacles.reference_points()[obstacles.n_circles:]
+        self._psize = obstacles.size()[obstacles.n_circles:]
+        self._polys = Obstacles(polygons=obstacles.polygons)
+
+    def __call__(self, q: np.ndarray, goal: np.ndarray, params: ApfParams, *,
+                 improved: bool) -> tuple[float, np.ndarray, float]:
+        """q (2,), goal (2,) -> potential, force (2,), clearance (m, +inf with no obstacle)."""
+        to_goal = goal - q
+        rho_g = float(np.sqrt(to_goal @ to_goal))
+        u = 0.5 * params.k_att * rho_g * rho_g
+        f = params.k_att * to_goal
+        rho0 = params.rho0_m
+        clear = np.inf
+        if len(self._r):
+            diff = q - self._c
+            norm = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+            dist = norm - self._r
+            clear = float(dist.min())
+            near = np.flatnonzero(dist <= rho0)
+            if len(near):
+                nrm = norm[near]
+                normal = diff[near] / np.where(nrm > _EPS, nrm, 1.0)[:, None]
+                normal[nrm <= _EPS] = (1.0, 0.0)  # as Obstacles.nearest at a centre
+                ur, fr = _repulsion(dist[near], normal, to_goal, np.asarray(rho_g), params,
+                                    improved)
+                u, f = u + float(ur), f + fr
+        if len(self._psize):
+            bound = np.sqrt(((q - self._pref) ** 2).sum(-1)) - self._psize
+            if (bound <= rho0).any():
+                # Some polygon may repel: the exact field and distance of all polygons.
+                ur, fr, pc = field_at(q, goal, self._polys, params, improved=improved,
+                                      attraction=False)
+                u, f = u + float(ur), f + fr
+                clear = min(clear, float(pc))
+            else:
+                clear = min(clear, float(bound.min()))
+        return u, f, clear
 
 
 # ---------------------------------------------------------------------- helpers

@@ -10,6 +10,7 @@ them). Bearings are angles from north toward east, radians: a bearing b is the d
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,7 +42,8 @@ class Sector:
 
 
 def is_trapped(
-    history: np.ndarray, position: np.ndarray, step_m: float, force_norm: float, *,
+    history: Sequence[Sequence[float]] | np.ndarray, position: np.ndarray, step_m: float,
+    force_norm: float, *,
     ratio: float = 3.0, force_epsilon: float = 1e-9,
 ) -> bool:
     """Step 1: trapped when the vessel moved < ratio x step from the oldest remembered position.
