@@ -217,13 +217,14 @@ def _speed_goals(s: dict[str, Any] | None) -> list[Goal]:
 
 def _loop_goals(c: dict[str, Any] | None) -> list[Goal]:
     names = ["service loop latency p99 <= 5 ms", "mock SITL >= 100x real time"]
-    if c is None or c.get("latency") is None:
+    if c is None or c.get("latency") is None or c["latency"].get("p99_ms") is None:
         why = "not run" if c is None else c.get("missing", "not measured")
         return [Goal(n, "", why, None, "") for n in names]
     lat = c["latency"]["p99_ms"]
     rtf = c["realtime_factor"]["median"]
     return [
-        Goal(names[0], "<= 5 ms", f"{lat:.2f} ms", lat <= 5.0,
+        Goal(names[0], "<= 5 ms", f"{lat:.2f} ms (at 1x, {c['latency']['samples']} ticks)",
+             lat <= 5.0,
              "" if lat <= 5.0 else f"{lat - 5.0:.2f} ms over"),
         Goal(names[1], ">= 100x", f"{rtf:.0f}x", rtf >= 100.0,
              "" if rtf >= 100.0 else f"{100.0 - rtf:.0f}x short"),
@@ -443,7 +444,8 @@ def _speed_section(part: dict[str, Any], plots: _Plots) -> list[str]:
               "directory (it writes report.log). Medians of repeated, interleaved runs.", ""]
     lines += _table(
         ["size", "particles x iters", "ours", "ours as configured", "objective alone",
-         "of which line of sight", "pyswarms equal", "ratio", "swarm overhead ratio", "pyswarms user", "ratio",
+         "of which line of sight", "pyswarms equal", "ratio", "swarm overhead ratio",
+         "pyswarms user", "ratio",
          "user, per-particle cost", "ratio"],
         [[p["size"], f"{p['particles']} x {p['iterations']}", _f(p["ours_ms"], 1, " ms"),
           _f(p["ours_configured_ms"], 1, " ms"), _f(p["objective_ms"], 1, " ms"),
@@ -506,9 +508,22 @@ def _loop_section(part: dict[str, Any], plots: _Plots) -> list[str]:
           _f(r["max_deviation_m"], 1, " m"), _f(r["sim_s"], 0, " s"), _f(r["wall_s"], 1, " s")]
          for r in c["cases"]])
     lat, rtf = c["latency"], c["realtime_factor"]
-    lines += [f"**Loop latency** (position message received -> setpoint sent), over "
-              f"{lat['samples']} ticks: p50 {lat['p50_ms']:.3f} ms, p99 {lat['p99_ms']:.3f} ms, "
-              f"max {lat['max_ms']:.3f} ms.", "",
+    fast = lat["fast"]
+    lines += ["**Loop latency**, wall time in the service process, for every position that "
+              "made the service plan (it plans once per planner step of travel, not per "
+              "telemetry message) and send a new setpoint at once:", ""]
+    lines += _table(
+        ["run", "planning ticks", "received -> computed p50 / p99", "received -> sent p50",
+         "p99", "max", "first tick", "p99 after the first"],
+        [[name, str(x["samples"]),
+          f"{_f(x['plan']['p50_ms'], 3)} / {_f(x['plan']['p99_ms'], 3)} ms",
+          _f(x["p50_ms"], 3, " ms"), _f(x["p99_ms"], 3, " ms"), _f(x["max_ms"], 3, " ms"),
+          _f(x.get("first_ms"), 3, " ms"), _f(x.get("p99_after_first_ms"), 3, " ms")]
+         for name, x in ((f"`{lat['case']}` at 1x real time, {lat['wall_s']:.0f} s", lat),
+                         ("the flights above, speedup 0", fast))])
+    lines += ["The goal is judged on every tick of the real-time run, the first included; at "
+              "speedup 0 the mock floods the service with telemetry at its full rate (a stress "
+              "case), and those flights include the ticks that ran a swarm search.", "",
               f"**Mock SITL real-time factor** (sim seconds per wall second, as fast as "
               f"possible): median {rtf['median']:.0f}x, min {rtf['min']:.0f}x over "
               f"{rtf['runs']} runs.", ""]
@@ -580,6 +595,16 @@ def _why(g: Goal, parts: dict[str, dict[str, Any]]) -> str:
     """A reason drawn from the data of this very run."""
     q = parts.get("quality", {}).get("data")
     s = parts.get("speed", {}).get("data")
+    c = parts.get("closed-loop", {}).get("data")
+    if g.name.startswith("service loop latency") and c:
+        lat = c["latency"]
+        return (f"The first planning tick took {_f(lat['first_ms'], 1)} ms (the planner's cold "
+                f"start); after it the p99 is {_f(lat['p99_after_first_ms'], 2)} ms over "
+                f"{lat['samples'] - 1} ticks. With one planning tick per "
+                f"{c.get('step_m', '?')} m of travel the real-time run has few ticks, so its "
+                "p99 is close to its maximum.")
+    if g.name.startswith("mock SITL") and c:
+        return "The mock's own stepping cost bounds how fast it can run while serving a client."
     if g.name.startswith("PSO") and s:
         share = max(p["objective_ms"] / p["ours_ms"] for p in s["pso"])
         bound = max(p["pyswarms_equal_ms"] / p["objective_ms"] for p in s["pso"])

@@ -97,7 +97,8 @@ def _run_part(part: str, config: Any, args: argparse.Namespace, mapper: Any,
         from ..bench import sweep
         return sweep.bench_part(config.planner, quick=args.quick, mapper=mapper)
     from ..bench import closed_loop
-    return closed_loop.bench_part(config, quick=args.quick)
+    return closed_loop.bench_part(config, quick=args.quick,
+                                  progress=lambda s: print(f"  flying {s}", flush=True))
 
 
 def _argv(args: argparse.Namespace) -> list[str]:

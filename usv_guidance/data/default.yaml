@@ -58,7 +58,9 @@ planner:
     minima_sigma_m: 40.0     # bump width, m: a fraction of rho0 so it does not block passages
     line_of_sight: true      # improvement: the target must be visible from the minimum
     redetect: true           # a trap while heading for the target fails the escape and re-plans (off: measured worse)
-    boundary_fallback: true  # improvement: a repeat trap follows the boundary instead (tangent bug)
+    boundary_fallback: true  # improvement: a repeat trap (the swarm's target did not get out) falls back to ...
+    fallback: visibility     # ... the shortest route on the known map (visibility graph; median path 1.06 x optimum
+                             # on random fields) or "boundary": tangent-bug boundary following, map-free (1.10 x)
     revisit_radius_m: 30.0   # a trap this close to an earlier one on the leg is a repeat
     follow_distance_m: 8.0   # boundary-following stand-off, m (tuned on random fields: 1.10 vs 1.13 at 15 m)
     follow_max_steps: 1500   # a boundary follow still running after this many steps has failed

@@ -1,0 +1,319 @@
+"""Closed loop: the guidance service flying the mock SITL over MAVLink on loopback.
+
+Each case runs the mock (:class:`usv_guidance.sim.server.MockSitl`) in a spawned process of its
+own, listening on ``udpin:127.0.0.1:<free port>``, as a real SITL would run beside the
+companion; the service (:class:`usv_guidance.service.GuidanceService` over the pymavlink backend,
+``udpout`` to that port) runs here with the config's ``service`` section, arms, selects GUIDED
+and flies the scenario. The sim's truth track then gives the same metrics as the offline
+quality bench, compared with the offline kinematic plan of the same planner and seed.
+
+Latency is measured in wall time inside the service process: a position is *received* when the
+backend's dispatch of a message advances the vehicle state's position sequence; its setpoint is
+*computed* when the service builds the setpoint from that position, and *sent* when that
+setpoint first leaves through the backend. The service streams on its own timer
+(``setpoint_rate_hz``), so sent - received includes the wait for the next stream tick; both
+are reported. Latency runs at real time (speedup 1); the quality cases at speedup 0 (as fast as
+possible), where the mock's real-time factor is also read (sim seconds / wall seconds).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import multiprocessing
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..config import Config
+from ..kinematic import run as run_offline
+from ..metrics import collisions as count_collisions
+from ..scenario import Scenario
+from .quality import path_metrics, scenario_config
+
+__all__ = ["LoopResult", "fly", "resample", "max_deviation", "bench_part"]
+
+_RANDOM_SUBSET = 6  # random fields flown in the full bench (the quick bench flies none)
+
+
+@dataclass
+class _Latency:
+    """Wall-clock stamps collected by the instrumentation hooks."""
+
+    t_position: float = math.nan
+    created: dict[int, tuple[float, float]] = field(default_factory=dict)  # id -> (recv, made)
+    plan_ms: list[float] = field(default_factory=list)
+    send_ms: list[float] = field(default_factory=list)
+    sends: int = 0
+
+
+@dataclass(frozen=True)
+class LoopResult:
+    """One closed-loop flight: the service's report, the truth track and the latencies."""
+
+    scenario: str
+    speedup: float
+    outcome: str
+    reached: bool
+    track: np.ndarray  # (N, 2) truth [n, e], m
+    hull_contacts: int
+    sim_s: float
+    wall_s: float
+    plan_ms: tuple[float, ...]
+    send_ms: tuple[float, ...]
+    setpoints_sent: int
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_s / self.wall_s if self.wall_s > 0 else math.nan
+
+
+# ---------------------------------------------------------------------- the mock's process
+def _mock_main(sc: Scenario, sim_cfg: Any, seed: int, speedup: float, conn: Any) -> None:
+    """Spawned: run the mock until the parent says stop, then send back the truth."""
+    from ..sim.server import MockSitl
+
+    sitl = MockSitl(sc, sim_cfg, seed=seed, speedup=speedup,
+                    endpoints=["udpin:127.0.0.1:0"], wait_for_peer=True)
+    sitl.start()
+    conn.send(sitl.addresses[0][1])
+    try:
+        conn.poll(None)  # the stop request (or the parent gone)
+    finally:
+        sitl.stop()
+        track = np.array([[s.n_m, s.e_m] for s in sitl.truth.track]).reshape(-1, 2)
+        conn.send({"track": track, "contacts": len(sitl.truth.collisions), "sim_s": sitl.t_s,
+                   "wall_s": sitl.wall_s})
+
+
+# ---------------------------------------------------------------------- the service side
+def fly(sc: Scenario, config: Config, *, planner: str = "improved", speedup: float = 0.0,
+        seed: int = 0, timeout_s: float = 300.0) -> LoopResult:
+    """Fly ``sc`` with the service against a mock in its own process; wall time bounded."""
+    ctx = multiprocessing.get_context("spawn")
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=_mock_main, args=(sc, config.sim, seed, speedup, child),
+                       name="usv-bench-mock", daemon=True)
+    proc.start()
+    try:
+        if not parent.poll(30.0):
+            raise RuntimeError("the mock SITL did not start within 30 s")
+        port = int(parent.recv())
+        lat = _Latency()
+        report = asyncio.run(_service(sc, config, port, planner, seed, lat, timeout_s))
+        parent.send("stop")
+        if not parent.poll(30.0):
+            raise RuntimeError("the mock SITL did not report its truth within 30 s")
+        truth = parent.recv()
+    finally:
+        proc.join(10.0)
+        if proc.is_alive():
+            proc.terminate()
+            proc.join(5.0)
+    return LoopResult(
+        scenario=sc.name, speedup=speedup, outcome=report.outcome, reached=report.reached,
+        track=truth["track"], hull_contacts=int(truth["contacts"]), sim_s=float(truth["sim_s"]),
+        wall_s=float(truth["wall_s"]), plan_ms=tuple(lat.plan_ms), send_ms=tuple(lat.send_ms),
+        setpoints_sent=report.setpoints_sent,
+    )
+
+
+async def _service(sc: Scenario, config: Config, port: int, planner: str, seed: int,
+                   lat: _Latency, timeout_s: float) -> Any:
+    from ..backends.pymavlink import PymavlinkBackend
+    from ..endpoint import parse_endpoint
+    from ..mission import mission_from_scenario
+    from ..service import GuidanceService
+    from ..vehicle import AutopilotClock, WallClock
+
+    cfg = config.service
+    clock = AutopilotClock() if cfg.clock == "autopilot" else WallClock()
+    backend = PymavlinkBackend(
+        parse_endpoint(f"udpout:127.0.0.1:{port}"), clock=clock,
+        autopilot=(cfg.autopilot_sysid, cfg.autopilot_compid),
+        source=(cfg.source_sysid, cfg.source_compid),
+        command_timeout_s=cfg.command_timeout_s, command_retries=cfg.command_retries)
+    async with backend:
+        svc = GuidanceService(cfg, scenario_config(config.planner, sc), backend,
+                              mission=mission_from_scenario(sc), planner_name=planner,
+                              seed=seed, one_shot=True, set_guided=True, arm=True)
+        _instrument(svc, backend, lat)
+        try:
+            async with asyncio.timeout(timeout_s):
+                return await svc.run()
+        except TimeoutError:
+            svc.request_stop("bench timeout")
+            return svc.report
+
+
+def _instrument(svc: Any, backend: Any, lat: _Latency) -> None:
+    """Stamp position receipt, setpoint creation and first send (instance-level wrappers)."""
+    dispatch = backend.dispatch
+    send = backend.send_setpoint
+
+    def timed_dispatch(msg: Any) -> None:
+        seq = backend.state.position_seq
+        dispatch(msg)
+        if backend.state.position_seq != seq:
+            lat.t_position = time.perf_counter()
+
+    def timed_send(sp: Any) -> None:
+        send(sp)
+        lat.sends += 1
+        made = lat.created.pop(id(sp), None)
+        if made is not None:
+            lat.send_ms.append(1e3 * (time.perf_counter() - made[0]))
+
+    backend.dispatch = timed_dispatch
+    backend.send_setpoint = timed_send
+    make = getattr(svc, "_make_setpoint", None)
+    if not callable(make):  # the service changed shape: plan latency is not measured
+        return
+
+    def timed_make(*args: Any, **kw: Any) -> Any:
+        sp = make(*args, **kw)
+        now = time.perf_counter()
+        if sp is not None and math.isfinite(lat.t_position):
+            lat.plan_ms.append(1e3 * (now - lat.t_position))
+            lat.created[id(sp)] = (lat.t_position, now)
+        return sp
+
+    svc._make_setpoint = timed_make
+
+
+# ---------------------------------------------------------------------- geometry
+def resample(path: np.ndarray, spacing_m: float) -> np.ndarray:
+    """The path re-sampled every ``spacing_m`` of arc length (end points kept)."""
+    p = np.asarray(path, dtype=float).reshape(-1, 2)
+    if len(p) < 2:
+        return p
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    if s[-1] <= 0:
+        return p[:1]
+    t = np.append(np.arange(0.0, s[-1], spacing_m), s[-1])
+    return np.column_stack([np.interp(t, s, p[:, 0]), np.interp(t, s, p[:, 1])])
+
+
+def max_deviation(track: np.ndarray, reference: np.ndarray, *, chunk: int = 2048) -> float:
+    """Largest distance from a track point to the reference polyline, m."""
+    ref = np.asarray(reference, dtype=float).reshape(-1, 2)
+    pts = np.asarray(track, dtype=float).reshape(-1, 2)
+    if len(ref) < 2 or not len(pts):
+        return math.nan
+    a, b = ref[:-1], ref[1:]
+    ab = b - a
+    len2 = np.maximum((ab * ab).sum(-1), 1e-12)
+    worst = 0.0
+    for k in range(0, len(pts), chunk):
+        q = pts[k:k + chunk, None, :]
+        t = np.clip(((q - a) * ab).sum(-1) / len2, 0.0, 1.0)
+        d = np.linalg.norm(q - (a + t[..., None] * ab), axis=-1).min(axis=1)
+        worst = max(worst, float(d.max()))
+    return worst
+
+
+# ---------------------------------------------------------------------- the bench part
+def _compare(res: LoopResult, sc: Scenario, config: Config, planner: str, seed: int
+             ) -> dict[str, Any]:
+    cfg = scenario_config(config.planner, sc)
+    off = run_offline(planner, cfg, sc.obstacles, sc.start, sc.goals, seed=seed)
+    step = cfg.step_m
+    track = resample(res.track, step)  # the same spacing as the offline plan's steps
+    m = path_metrics(track, sc.obstacles)
+    o = path_metrics(off.path, sc.obstacles)
+    final = float(np.hypot(*(sc.goal - res.track[-1]))) if len(res.track) else math.nan
+    return {
+        "scenario": sc.name, "outcome": res.outcome, "reached": res.reached,
+        "collisions": res.hull_contacts,
+        "segment_collisions": count_collisions(res.track, sc.obstacles),
+        "path_length_m": m.length_m, "offline_length_m": o.length_m,
+        "offline_reached": off.reached,
+        "length_diff": m.length_m / o.length_m - 1 if o.length_m > 0 else math.nan,
+        "heading_sum_deg": m.heading_sum_deg, "offline_heading_sum_deg": o.heading_sum_deg,
+        "heading_per_100m_deg": m.heading_per_100m_deg,
+        "min_clearance_m": m.min_clearance_m, "final_error_m": final,
+        "max_deviation_m": max_deviation(res.track, off.path),
+        "sim_s": res.sim_s, "wall_s": res.wall_s, "realtime_factor": res.realtime_factor,
+        "setpoints_sent": res.setpoints_sent,
+    }
+
+
+def _example(res: LoopResult, sc: Scenario, config: Config, planner: str, seed: int
+             ) -> dict[str, Any]:
+    off = run_offline(planner, scenario_config(config.planner, sc), sc.obstacles, sc.start,
+                      sc.goals, seed=seed)
+    return {
+        "start": sc.start.tolist(), "goal": sc.goal.tolist(),
+        "circles": [[*c.tolist(), float(r)] for c, r in
+                    zip(sc.obstacles.centers, sc.obstacles.radii, strict=True)],
+        "polygons": [p.tolist() for p in sc.obstacles.polygons],
+        "optimal": [], "virtual_targets": {},
+        "paths": {"sim truth": resample(res.track, 2.0).tolist(),
+                  "offline plan": off.path.tolist()},
+    }
+
+
+def _stats(ms: list[float]) -> dict[str, Any]:
+    """p50/p99/max, and the p99 without the first tick (the planner's cold start)."""
+    a = np.asarray(ms, dtype=float)
+    if not len(a):
+        return {"samples": 0, "p50_ms": None, "p99_ms": None, "max_ms": None,
+                "first_ms": None, "p99_after_first_ms": None}
+    rest = a[1:]
+    return {"samples": int(len(a)), "p50_ms": float(np.median(a)),
+            "p99_ms": float(np.percentile(a, 99)), "max_ms": float(a.max()),
+            "first_ms": float(a[0]),
+            "p99_after_first_ms": float(np.percentile(rest, 99)) if len(rest) else None}
+
+
+def bench_part(config: Config, *, quick: bool = False, planner: str = "improved",
+               seed: int = 0, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """The closed-loop section: paper cases (+ random fields) at full speed, latency at 1x."""
+    from ..suites import paper_cases, random_suite
+
+    papers = paper_cases()
+    cases = papers[:1] if quick else papers + random_suite(count=_RANDOM_SUBSET)
+    case_timeout = 45.0 if quick else 120.0
+    rows, examples, rtf, fast_plan, fast_send = [], {}, [], [], []
+    for sc in cases:
+        if progress:
+            progress(sc.name)
+        res = fly(sc, config, planner=planner, speedup=0.0, seed=seed, timeout_s=case_timeout)
+        rows.append(_compare(res, sc, config, planner, seed))
+        rtf.append(res.realtime_factor)
+        fast_plan += res.plan_ms
+        fast_send += res.send_ms
+        if sc.name in ("collinear", "u_trap"):
+            examples[sc.name] = _example(res, sc, config, planner, seed)
+    # Latency at real time on the collinear case, for a bounded stretch of the flight.
+    lat_case = next(sc for sc in papers if sc.name == "collinear")
+    lat_s = 30.0 if quick else 120.0
+    if progress:
+        progress(f"{lat_case.name} at 1x for {lat_s:.0f} s (latency)")
+    lat = fly(lat_case, config, planner=planner, speedup=1.0, seed=seed, timeout_s=lat_s)
+    svc = config.service
+    return {
+        "planner": planner,
+        "step_m": config.planner.step_m,
+        "method": (
+            "The service (pymavlink backend, config `service` section: telemetry "
+            f"{svc.telemetry_rate_hz:g} Hz, setpoints {svc.setpoint_rate_hz:g} Hz, clock "
+            f"`{svc.clock}`) flies each case against the mock SITL in its own process over UDP "
+            "on 127.0.0.1, at speedup 0 (as fast as the mock can go), each bounded to "
+            f"{case_timeout:.0f} s of wall time. Metrics come from the sim's truth track "
+            f"re-sampled every {config.planner.step_m:g} m (the offline step), against the "
+            "offline kinematic plan of the same planner and seed. *Hull contacts* are the "
+            f"truth recorder's contact episodes (hull radius {config.sim.hull_radius_m:g} m); "
+            "*max deviation* is the farthest truth point from the offline path."),
+        "cases": rows,
+        "latency": {**_stats(list(lat.send_ms)), "plan": _stats(list(lat.plan_ms)),
+                    "case": lat_case.name, "speedup": 1.0, "wall_s": lat.wall_s,
+                    "setpoints_sent": lat.setpoints_sent,
+                    "fast": {**_stats(fast_send), "plan": _stats(fast_plan)}},
+        "realtime_factor": {"median": float(np.median(rtf)), "min": float(np.min(rtf)),
+                            "runs": len(rtf)},
+        "examples": examples,
+    }
