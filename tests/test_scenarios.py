@@ -99,3 +99,19 @@ def test_random_fields() -> None:
     ratio = np.median([r.path_length / np.hypot(*(sc.goal - sc.start))
                        for sc, r in zip(fields, results, strict=True)])
     assert ratio < 1.35  # of the straight line; the bench compares with the true optimum
+
+
+@pytest.mark.parametrize("fallback", ["visibility", "boundary"])
+def test_repeat_trap_falls_back(fallback: str) -> None:
+    """A second trap where the first was means the swarm's target failed: fall back."""
+    from dataclasses import replace
+
+    cfg = replace(CFG, escape=replace(CFG.escape, fallback=fallback))
+    sc = _load("deep_cup")
+    r = run("improved", cfg, sc.obstacles, sc.start, sc.goals)
+    traps = [e for e in r.events if e.kind == "trap_detected"]
+    assert r.reached and r.collisions == 0
+    assert traps[0].particles > 0  # the paper's swarm first
+    assert any(e.particles == 0 for e in traps[1:])  # then the fallback, no swarm
+    ends = [e.outcome for e in r.events if e.kind == "escape_ended"]
+    assert ends[-1] in ("reached", "force_turned")

@@ -77,6 +77,7 @@ class EscapeParams:
     line_of_sight: bool = True
     redetect: bool = True
     boundary_fallback: bool = True
+    fallback: str = field(default="visibility", metadata={"choices": ("boundary", "visibility")})
     revisit_radius_m: float = field(default=30.0, metadata={"min": 0.0})
     follow_distance_m: float = field(default=8.0, metadata={"min": 0.0, "min_exclusive": True})
     follow_max_steps: int = field(default=1500, metadata={"min": 1})
@@ -228,6 +229,7 @@ class _Escape:
     temperature: float = 0.0
     follow_side: int = 0  # +1 / -1: following the boundary (the fallback), 0: not
     rho_g_start: float = 0.0
+    route: list[np.ndarray] | None = None  # visibility fallback: the vertices still ahead
 
 
 class Planner:
@@ -304,7 +306,8 @@ class Planner:
                 events += self._end_escape(q, tt, outcome)
         hist = self._history
         esc = self._escape
-        watching = esc is None or (esc.follow_side == 0 and cfg.escape.redetect)
+        watching = esc is None or (esc.follow_side == 0 and esc.route is None
+                                   and cfg.escape.redetect)
         trapped = watching and len(hist) == hist.maxlen and is_trapped(
             hist, q, step, math.hypot(f[0], f[1]),
             ratio=cfg.trap.displacement_ratio, force_epsilon=cfg.trap.force_epsilon,
@@ -371,6 +374,8 @@ class Planner:
         assert esc is not None
         if esc.follow_side:
             return self._follow_release(q, f, esc)
+        if esc.route is not None:
+            return self._route_release(q, esc)
         if esc.target is not None:
             d = esc.target - q
             if math.hypot(d[0], d[1]) <= max(cfg.release_distance_m, self.config.step_m):
@@ -398,6 +403,22 @@ class Planner:
                 self.obstacles.segment_clearance(q, ahead)
             ) > cfg.safety.margin_m:
                 return "force_turned"
+        if self._k - esc.start_step >= cfg.escape.follow_max_steps:
+            return "failed"
+        return None
+
+    def _route_release(self, q: np.ndarray, esc: _Escape) -> str | None:
+        """Advance along the route's vertices; done at the last one or when the goal is in view."""
+        cfg = self.config
+        assert esc.route is not None
+        reach = max(cfg.escape.release_distance_m, cfg.step_m)
+        while esc.route and float(np.hypot(*(esc.route[0] - q))) <= reach:
+            esc.route.pop(0)
+        if not esc.route:
+            return "reached"
+        esc.target = esc.route[0]
+        if float(self.obstacles.segment_clearance(q, self.goal)) > cfg.escape.follow_distance_m:
+            return "force_turned"
         if self._k - esc.start_step >= cfg.escape.follow_max_steps:
             return "failed"
         return None
@@ -552,6 +573,13 @@ class ImprovedPlanner(Planner):
     def _start_follow(self, q: np.ndarray, u: float, t: float, score: float,
                       severe: bool) -> list[EscapeEvent]:
         """Begin following the nearest boundary, on the side that heads more toward the goal."""
+        if self.config.escape.fallback == "visibility":
+            route = self._route(q)
+            if route is not None:
+                esc = _Escape(q, u, self._k, score, severe, 0, 0, 0.0, route[0], None, 0.0,
+                              route=route)
+                self._escape = esc
+                return [self._event("trap_detected", q, t, esc, None)]
         dist, normal = self.obstacles.nearest(q)
         n = normal[int(dist.argmin())]
         tangent = np.array([-n[1], n[0]])
@@ -561,10 +589,22 @@ class ImprovedPlanner(Planner):
         self._escape = esc
         return [self._event("trap_detected", q, t, esc, None)]
 
+    def _route(self, q: np.ndarray) -> list[np.ndarray] | None:
+        """The shortest path's vertices from q to the goal (visibility graph), or None."""
+        from .bench.optimal import shortest_path
+
+        opt = shortest_path(self.obstacles, q, self.goal,
+                            clearance_m=self.config.escape.follow_distance_m, sides=8)
+        if not opt.feasible or len(opt.path) < 3:
+            return None
+        return [v.copy() for v in opt.path[1:-1]]
+
     def _direction(self, q: np.ndarray, f: np.ndarray, step: float) -> tuple[np.ndarray,
                                                                             np.ndarray]:
         """Step 8: goal + virtual-target attraction + repulsion (or the boundary tangent)."""
         esc = self._escape
+        if esc is not None and esc.route is not None and esc.target is not None:
+            return _unit(esc.target - q), f
         if esc is not None and esc.follow_side:
             dist, normal = self.obstacles.nearest(q)
             k = int(dist.argmin())
