@@ -145,6 +145,7 @@ def test_identity_acks_and_arming_over_tcp(sitl_factory):
 def test_position_target_arrives_in_predicted_sim_time(sitl_factory):
     sitl, gcs = sitl_factory(speedup=25)
     assert gcs.command(511, 33, 100_000) == 0  # GLOBAL_POSITION_INT at 10 Hz
+    assert gcs.command(511, 32, 100_000) == 0  # LOCAL_POSITION_NED too
     assert gcs.command(176, 1, GUIDED) == 0 and gcs.command(400, 1) == 0
     lat, lon = ned_to_latlon(0, 60, DEFAULT_ORIGIN.lat, DEFAULT_ORIGIN.lon)
     t0 = gcs.sim_s()
@@ -154,7 +155,7 @@ def test_position_target_arrives_in_predicted_sim_time(sitl_factory):
     reached = gcs.wait("MISSION_ITEM_REACHED", timeout=20)
     assert reached.seq == 0
     assert abs((reached.sim_t - t0) - (60 / 2.0 + 2.0)) < 3.0  # trapezoid: WP_SPEED 2, accel 1
-    pos = gcs.latest("LOCAL_POSITION_NED")
+    pos = gcs.wait("LOCAL_POSITION_NED", lambda m: m.time_boot_ms / 1000 >= reached.sim_t)
     assert math.hypot(pos.x, pos.y - 60) < 2.0 + 0.5  # WP_RADIUS (+ coasting since arrival)
     echo = gcs.wait("POSITION_TARGET_GLOBAL_INT")
     assert echo.type_mask == 0xFDF8  # loitering now: the loiter point
