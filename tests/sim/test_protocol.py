@@ -243,6 +243,17 @@ def test_enabled_exclusion_fence_refuses_guided_targets_inside():
     assert gcs.int_(192, 6, -1, 1, lat, lon) == FAILED
 
 
+def test_enabled_inclusion_fence_refuses_targets_outside():
+    ap, gcs = guided_armed()
+    square = [e7(-50, -50), e7(-50, 50), e7(50, 50), e7(50, -50)]
+    assert upload(gcs, [(5, 5001, 4, 0, x, y) for x, y in square], mission_type=1) == ACCEPTED
+    gcs.send(mav.MAVLink_param_set_message(1, 1, b"FENCE_ENABLE", 1, 2))
+    gcs.local(POS_ONLY, x=40, y=0)
+    assert ap.nav.dest == (40, 0)
+    gcs.local(POS_ONLY, x=60, y=0)  # outside the inclusion zone: silently refused
+    assert ap.nav.dest == (40, 0)
+
+
 def test_auto_mission_runs_reports_and_holds():
     ap, gcs = make()
     wps = [(0, 16, 0, 0, 0, 0), (3, 16, 0, 0, *e7(30, 0)), (3, 178, 1, 3.0, 0, 0),

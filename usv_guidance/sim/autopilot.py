@@ -218,9 +218,19 @@ class Autopilot:
         if handler is not None:
             handler(self, msg, link_id)
 
-    def step(self) -> None:
-        """One fixed tick (contract order: failsafe, mode + navigation, disturbances, plant,
-        sensors, truth, telemetry)."""
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` fixed ticks (lockstep: time moves only here)."""
+        for _ in range(n):
+            self._tick()
+
+    def run_until(self, t_us: int) -> None:
+        """Step until sim time reaches ``t_us`` (whole ticks)."""
+        while self.t_us < t_us:
+            self._tick()
+
+    def _tick(self) -> None:
+        """One tick, in usv-dynamics.md 6.5's order: failsafe, mode + navigation,
+        disturbances, plant, sensors, truth, telemetry."""
         if self.tick % _GCS_CHECK_TICKS == 0:
             self._gcs_failsafe_check()
         lim = self._limits()
@@ -925,16 +935,23 @@ class Autopilot:
                            round(self.home.lon * 1e7), self.home.alt, MISSION)
 
     def _fence_allows(self, dest: tuple[float, float]) -> bool:
+        """AC_Fence::check_destination_within_fence(): not inside an exclusion zone, and inside
+        every inclusion zone there is."""
         fence = self.mission.fence
-        for lat, lon, radius in fence.exclusion_circles:
-            cn, ce = self._latlon_ne(round(lat * 1e7), round(lon * 1e7))
-            if math.hypot(dest[0] - cn, dest[1] - ce) < radius:
-                return False
-        for poly in fence.exclusion_polygons:
-            pts = [self._latlon_ne(round(a * 1e7), round(b * 1e7)) for a, b in poly]
-            if _inside(dest, pts):
-                return False
-        return True
+
+        def in_circle(c: tuple[float, float, float]) -> bool:
+            cn, ce = self._latlon_ne(round(c[0] * 1e7), round(c[1] * 1e7))
+            return math.hypot(dest[0] - cn, dest[1] - ce) < c[2]
+
+        def in_poly(poly: tuple[tuple[float, float], ...]) -> bool:
+            return _inside(dest, [self._latlon_ne(round(a * 1e7), round(b * 1e7))
+                                  for a, b in poly])
+
+        if any(map(in_circle, fence.exclusion_circles)) or any(
+                map(in_poly, fence.exclusion_polygons)):
+            return False
+        return all(map(in_circle, fence.inclusion_circles)) and all(
+            map(in_poly, fence.inclusion_polygons))
 
     def _heartbeat(self) -> mav.MAVLink_message:
         m = self.mode

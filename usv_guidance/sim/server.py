@@ -174,6 +174,7 @@ class MockSitl:
         self.autopilot.mission.time_scale = max(self.speedup, 1.0) if self.speedup else 1000.0
         self.addresses: list[tuple[str, int] | None] = []
         self.wall_s = 0.0  # wall time spent stepping (after the first peer packet)
+        self.handle_errors = 0  # inbound messages whose handling raised (logged, skipped)
         self._stop = threading.Event()
         self._ready = threading.Event()
         self._done = threading.Event()
@@ -189,6 +190,11 @@ class MockSitl:
     @property
     def statustexts(self) -> list[Statustext]:
         return self.autopilot.statustexts
+
+    @property
+    def error(self) -> BaseException | None:
+        """What ended the sim thread abnormally, if anything (None while fine)."""
+        return self._error
 
     @property
     def t_s(self) -> float:
@@ -234,6 +240,8 @@ class MockSitl:
         try:
             asyncio.run(self.run())
         except BaseException as exc:  # noqa: BLE001 - handed to the starting thread
+            if self._ready.is_set():
+                log.error("mock SITL thread ended: %r", exc)
             self._error = exc
             self._ready.set()
 
@@ -302,7 +310,12 @@ class MockSitl:
         inbound.clear()
         for link, msgs in batch:
             for msg in msgs:
-                self.autopilot.handle(msg, link)
+                try:
+                    self.autopilot.handle(msg, link)
+                except Exception:  # noqa: BLE001 - a peer's odd message must not sink the boat
+                    self.handle_errors += 1
+                    log.exception("mock SITL: error handling %s from %d/%d", msg.get_type(),
+                                  msg.get_srcSystem(), msg.get_srcComponent())
 
     def _apply_signing(self, codecs: list, current: bytes | None) -> bytes | None:
         """Re-key every link's codec when the autopilot's signing key changed."""
