@@ -324,3 +324,25 @@ def test_set_attitude_target_thrust_and_yaw_rate():
     gcs.send(mav.MAVLink_set_attitude_target_message(0, 1, 1, 0xE3, [1, 0, 0, 0], 0, 0, 0.0,
                                                      0.5))  # throttle ignored
     assert ap.guided.speed == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(("n", "e", "current", "oracle_s"), [
+    (100, 0, False, 51.8), (0, 100, False, 51.8), (-50, 20, False, 31.5), (100, 0, True, 52.5),
+], ids=["ahead", "abeam", "behind", "ahead-current"])
+def test_arrival_times_match_the_dynamics_spec_oracles(n, e, current, oracle_s):
+    """usv-dynamics.md 6.7: the spec author's prototype of the same law."""
+    from usv_guidance.sim import Autopilot, SimConfig
+    from usv_guidance.sim.config import DisturbanceConfig
+
+    quiet = DisturbanceConfig(current_sigma_m_s=0, gps_sigma_m=0, gps_white_m=0,
+                              gps_vel_sigma_m_s=0, heading_bias_deg=0, heading_white_deg=0)
+    cfg = SimConfig(preset="realistic", realistic=quiet) if current else SimConfig()
+    ap = Autopilot(cfg)
+    from .helpers import Gcs
+
+    gcs = Gcs(ap)
+    gcs.mode(GUIDED)
+    gcs.arm()
+    gcs.local(POS_ONLY, x=n, y=e)
+    gcs.run(120, until=reached)
+    assert ap.t_us / 1e6 == pytest.approx(oracle_s, abs=0.5)
