@@ -10,6 +10,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from usv_guidance.geo import ned_to_latlon
 from usv_guidance.scenario import DEFAULT_ORIGIN
+from usv_guidance.sim import Autopilot, SimConfig
+from usv_guidance.sim.config import DisturbanceConfig
 
 from .helpers import (
     POS_ONLY,
@@ -18,6 +20,7 @@ from .helpers import (
     VEL_RATE,
     VEL_YAW,
     YAW_ONLY,
+    Gcs,
     guided_armed,
     join_texts,
     make,
@@ -331,15 +334,10 @@ def test_set_attitude_target_thrust_and_yaw_rate():
 ], ids=["ahead", "abeam", "behind", "ahead-current"])
 def test_arrival_times_match_the_dynamics_spec_oracles(n, e, current, oracle_s):
     """usv-dynamics.md 6.7: the spec author's prototype of the same law."""
-    from usv_guidance.sim import Autopilot, SimConfig
-    from usv_guidance.sim.config import DisturbanceConfig
-
     quiet = DisturbanceConfig(current_sigma_m_s=0, gps_sigma_m=0, gps_white_m=0,
                               gps_vel_sigma_m_s=0, heading_bias_deg=0, heading_white_deg=0)
     cfg = SimConfig(preset="realistic", realistic=quiet) if current else SimConfig()
     ap = Autopilot(cfg)
-    from .helpers import Gcs
-
     gcs = Gcs(ap)
     gcs.mode(GUIDED)
     gcs.arm()
