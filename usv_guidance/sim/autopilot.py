@@ -757,7 +757,7 @@ class Autopilot:
         yaw0 = self.est.psi if body else 0.0
         speed, heading = 0.0, 0.0
         if vel_used:
-            speed = min(math.hypot(msg.vx, msg.vy), self._limits().wp_speed)
+            speed = min(math.hypot(msg.vx, msg.vy), self.params["WP_SPEED"])
             heading = math.atan2(msg.vy, msg.vx) + yaw0
             if (yaw_used or rate_used) and msg.vx < 0:
                 speed = -speed  # x velocity decides the direction, whatever the frame
@@ -795,7 +795,7 @@ class Autopilot:
         """handle_set_attitude_target(): thrust x WP_SPEED, heading from q or body yaw rate."""
         if self.mode != GUIDED or msg.type_mask & 0x40:
             return
-        speed = min(max(msg.thrust, -1.0), 1.0) * self._limits().wp_speed
+        speed = min(max(msg.thrust, -1.0), 1.0) * self.params["WP_SPEED"]
         if msg.type_mask & 0x04:
             w, x, y, z = msg.q
             self._guided_heading(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)), speed)

@@ -30,7 +30,8 @@ _HALF_PI = 0.5 * math.pi
 class NavLimits:
     """The parameters the controllers read, snapshotted from the table once per tick."""
 
-    wp_speed: float
+    wp_speed: float  # waypoint speed in force: WP_SPEED or a DO_CHANGE_SPEED override
+    default_speed: float  # WP_SPEED itself (get_speed_default(): loiter, velocity targets)
     wp_radius: float
     accel: float
     pos_p: float
@@ -51,6 +52,7 @@ class NavLimits:
             accel = min(accel, p["WP_ACCEL"])
         return cls(
             wp_speed=speed_override if speed_override is not None else p["WP_SPEED"],
+            default_speed=p["WP_SPEED"],
             wp_radius=p["WP_RADIUS"],
             accel=max(accel, 1e-3),
             pos_p=p["PSC_POS_P"],
@@ -202,7 +204,7 @@ class Navigator:
         bearing = math.atan2(de, dn)
         self.wp_bearing = self.nav_bearing = bearing
         err = wrap_pi(bearing - est.psi)
-        speed = min(lim.loit_gain * (d - lim.loit_radius), lim.wp_speed)
+        speed = min(lim.loit_gain * (d - lim.loit_radius), lim.default_speed)
         reverse = lim.loit_type == 2 or (lim.loit_type == 0 and abs(err) > _HALF_PI)
         if reverse:
             err = wrap_pi(bearing + math.pi - est.psi)
