@@ -92,7 +92,7 @@ class ServiceConfig:
     lookahead_m: float = _f(8.0, 0.5, 500.0)
     cruise_speed_m_s: float = _f(2.0, 0.1, 20.0, exclusive=True)
     max_speed_m_s: float = _f(3.0, 0.1, 20.0, exclusive=True)
-    obstacle_margin_m: float = _f(1.0, 0.0, 100.0)
+    obstacle_margin_m: float = _f(2.0, 0.0, 100.0)
     geofence_radius_m: float = _f(0.0, 0.0, 100000.0, help="0 = off; around the EKF origin")
     geofence_polygon_ned: tuple[tuple[float, float], ...] = ()
     use_autopilot_fence: bool = True
@@ -204,6 +204,28 @@ def safe_carrot(
         if free and (not fence or bool(fence.inside(fb))):
             return fb
     return None
+
+
+# A hull cannot turn in place: a carrot far off the heading (worst: dead astern) makes a boat
+# under way sail on by its stopping distance and half a turning circle before it comes round.
+# The carrot therefore turns at most _MAX_TURN_DEG off the heading per setpoint, toward the
+# planner's direction (ties dead astern to starboard, as a vessel under way turns); the pull-back
+# of safe_carrot then makes the boat slow down where that arc is blocked.
+_MAX_TURN_DEG = 60.0
+
+
+def _limit_turn(direction: np.ndarray, heading_deg: float | None) -> np.ndarray:
+    """(2,) the commanded unit direction, at most _MAX_TURN_DEG off the boat's heading."""
+    if heading_deg is None or not np.any(direction):
+        return direction
+    h = math.radians(heading_deg)
+    off = (math.atan2(direction[1], direction[0]) - h + math.pi) % (2 * math.pi) - math.pi
+    limit = math.radians(_MAX_TURN_DEG)
+    if abs(off) <= limit:
+        return direction
+    side = 1.0 if off >= 0 or abs(off) > math.pi - 1e-6 else -1.0  # + = starboard
+    b = h + side * limit
+    return np.array([math.cos(b), math.sin(b)])
 
 
 # ====================================================================== the service
@@ -493,15 +515,21 @@ class GuidanceService:
                 planner.set_goal(mission.goals[leg])
                 last_tick = -math.inf  # plan the next leg at once
                 continue
-            self._target = self._make_setpoint(pos, step, mission.goals[leg])
-            if self._target is not None and self.streaming:
-                self._send_setpoint(self._target)  # a new target goes out at once
-                if not speed_set:
-                    # Rover refuses DO_CHANGE_SPEED in its GUIDED loiter sub-mode: send it
-                    # once a position target is driving the boat.
-                    speed_set = True
-                    with contextlib.suppress(CommandRejected):
-                        await self.backend.set_speed(cruise)
+            self._set_target(self._make_setpoint(pos, step, mission.goals[leg], s.heading_deg))
+            if self._target is not None and self.streaming and not speed_set:
+                # Rover refuses DO_CHANGE_SPEED in its GUIDED loiter sub-mode: send it once a
+                # position target is driving the boat.
+                speed_set = True
+                with contextlib.suppress(CommandRejected):
+                    await self.backend.set_speed(cruise)
+
+    def _set_target(self, sp: Setpoint | None) -> None:
+        """Make ``sp`` the streamed setpoint and send it at once (None keeps the old one)."""
+        if sp is None:
+            return
+        self._target = sp
+        if self.streaming:
+            self._send_setpoint(sp)
 
     async def _complete(self) -> None:
         self._flying = False
@@ -517,9 +545,10 @@ class GuidanceService:
         self.report.duration_s = self.clock.now() - self._start_time
         self.report.outcome, self.report.reason = "reached", "every leg reached"
 
-    def _make_setpoint(self, pos: np.ndarray, step: Any, goal: np.ndarray) -> Setpoint | None:
+    def _make_setpoint(self, pos: np.ndarray, step: Any, goal: np.ndarray,
+                       heading_deg: float | None = None) -> Setpoint | None:
         cfg = self.config
-        d = np.asarray(step.direction, dtype=float)
+        d = _limit_turn(np.asarray(step.direction, dtype=float), heading_deg)
         speed = min(cfg.cruise_speed_m_s, cfg.max_speed_m_s)
         if not np.any(d):
             carrot = pos.copy()

@@ -103,10 +103,12 @@ def _free_udp_port() -> int:
 
 async def replay(session: Session, scenario: Any, *, speedup: float = 0.0,
                  max_sim_s: float | None = None, on_record: Any = None,
-                 sitl_hook: Any = None) -> dict[str, Any]:
+                 sitl_hook: Any = None, extra_endpoints: tuple[str, ...] = ()
+                 ) -> dict[str, Any]:
     """Fly ``scenario`` on a mock SITL in this event loop; the truth report as a dict.
 
-    ``sitl_hook(sitl, service)`` (tests) is called once both exist, from the mock's task.
+    ``sitl_hook(sitl, service)`` (tests) is called once both exist, from the mock's task;
+    ``extra_endpoints`` are further mock links (a GCS), after the service's.
     """
     from ..endpoint import parse_endpoint
     from ..sim.server import MockSitl
@@ -121,7 +123,7 @@ async def replay(session: Session, scenario: Any, *, speedup: float = 0.0,
 
     async def beside(backend: Any, svc: Any) -> None:
         sitl = MockSitl(scenario, session.config.sim, seed=session.seed, speedup=speedup,
-                        endpoints=[f"udpout:127.0.0.1:{port}"])
+                        endpoints=[f"udpout:127.0.0.1:{port}", *extra_endpoints])
         holder["sitl"] = sitl
         if sitl_hook is not None:
             sitl_hook(sitl, svc)

@@ -96,7 +96,7 @@ service:
   cruise_speed_m_s: 2.0       # DO_CHANGE_SPEED sent once flying; Rover WP_SPEED default 2
   max_speed_m_s: 3.0          # hard cap on any commanded speed
   # --- safety
-  obstacle_margin_m: 1.0      # no setpoint segment within this of an obstacle (hull radius)
+  obstacle_margin_m: 2.0      # no carrot segment within this of an obstacle: hull 1 m + tracking
   geofence_radius_m: 0.0      # 0 = off; else setpoints stay within this of the EKF origin
   geofence_polygon_ned: []    # optional inclusion polygon [[n, e], ...] in metres
   use_autopilot_fence: true   # download the fence: exclusions become obstacles
