@@ -371,7 +371,8 @@ class FaultProxy:
         self._b: _Side | None = None
         self._peer: Address | None = None
         self._t0 = 0.0
-        self._pending: set[asyncio.TimerHandle] = set()
+        self._pending: dict[int, asyncio.TimerHandle] = {}  # by a serial number
+        self._serial = 0
         self.forwarded_up = 0
         self.forwarded_down = 0
 
@@ -412,19 +413,12 @@ class FaultProxy:
         now = self.now()
         for when, out in model.apply(now, data):
             delay = max(0.0, (when - now) / self._scale)
-            slot: list[asyncio.TimerHandle] = []
-            slot.append(loop.call_later(delay, self._deliver, slot, side, out, to, up))
-            self._pending.add(slot[0])
+            self._serial += 1
+            key = self._serial
+            self._pending[key] = loop.call_later(delay, self._deliver, key, side, out, to, up)
 
-    def _deliver(
-        self,
-        slot: list[asyncio.TimerHandle],
-        side: _Side | None,
-        data: bytes,
-        to: Address,
-        up: bool,
-    ) -> None:
-        self._pending.discard(slot[0])
+    def _deliver(self, key: int, side: _Side | None, data: bytes, to: Address, up: bool) -> None:
+        self._pending.pop(key, None)
         transport = side.transport if side is not None else None
         if transport is None or transport.is_closing():
             return
@@ -435,7 +429,7 @@ class FaultProxy:
             self.forwarded_down += 1
 
     def close(self) -> None:
-        for handle in self._pending:
+        for handle in self._pending.values():
             handle.cancel()
         self._pending.clear()
         for side in (self._a, self._b):
