@@ -428,6 +428,14 @@ class FaultProxy:
         else:
             self.forwarded_down += 1
 
+    def inject(self, data: bytes, *, down: bool = True) -> None:
+        """Send ``data`` at once, past the models: to the listening side's peer (``down``, as
+        if from the far end) or to the far end (as if from the peer). For tests that forge
+        packets on the link (spoofed sources, replays)."""
+        side, to = (self._a, self._peer) if down else (self._b, self._forward)
+        if side is not None and side.transport is not None and to is not None:
+            side.transport.sendto(data, to)
+
     def close(self) -> None:
         for handle in self._pending.values():
             handle.cancel()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from usv_guidance.config import load_config, replace_nested
 from usv_guidance.endpoint import parse_endpoint
 from usv_guidance.events import EventLog
 from usv_guidance.faults import FaultModel, FaultProxy, FaultSpec
+from usv_guidance.link import load_signing_key
 from usv_guidance.mission import mission_from_scenario
 from usv_guidance.scenario import Scenario, parse_scenario
 from usv_guidance.service import GuidanceService, RunReport
@@ -98,15 +100,28 @@ def scenario(data: dict[str, Any] | None = None) -> Scenario:
     return parse_scenario(data or DETOUR, source="<test>")
 
 
-async def _during(sitl: MockSitl, flight_task: asyncio.Task, actions: list) -> None:  # noqa: ANN001
-    """Run (sim_time_s, callable(sitl)) actions as the sim clock passes them."""
+@dataclass
+class Rig:
+    """What a test action may touch during a flight."""
+
+    sitl: MockSitl
+    proxy: FaultProxy
+    backend: PymavlinkBackend
+    service: GuidanceService
+
+
+Action = tuple[float, Callable[[Rig], None]]
+
+
+async def _during(rig: Rig, flight_task: asyncio.Task, actions: list[Action]) -> None:
+    """Run (sim_time_s, callable(rig)) actions as the sim clock passes them."""
     for at_s, action in sorted(actions, key=lambda a: a[0]):
         # the sim clock lives in the mock's thread: nothing to await but time
-        while sitl.t_s < at_s and not flight_task.done():  # noqa: ASYNC110
+        while rig.sitl.t_s < at_s and not flight_task.done():  # noqa: ASYNC110
             await asyncio.sleep(0.005)
         if flight_task.done():
             return
-        action(sitl)
+        action(rig)
 
 
 async def fly(
@@ -117,19 +132,26 @@ async def fly(
     seed: int = 0,
     service: dict[str, Any] | None = None,
     sim: dict[str, Any] | None = None,
-    actions: list | None = None,
+    actions: list[Action] | None = None,
+    models: tuple[FaultModel, FaultModel] | None = None,
     log_dir: Path | None = None,
     wall_timeout_s: float = 60.0,
 ) -> Flight:
-    """Fly ``data`` (default :data:`DETOUR`) with ``spec`` on both directions of the link."""
+    """Fly ``data`` (default :data:`DETOUR`) with ``spec`` on both directions of the link.
+
+    ``service``/``sim`` override config keys; ``actions`` run at given sim times; ``models``
+    replaces the two fault models (service->autopilot, autopilot->service) outright.
+    """
     sc = scenario(data)
     cfg = load_config()
     svc_cfg = replace(cfg.service, **(DETOUR_SERVICE if service is None else service))
     sim_cfg = replace(cfg.sim, **(sim or {}))
     planner_cfg = replace_nested(cfg.planner, sc.planner_overrides, source=sc.source, key="planner")
     spec = spec or FaultSpec()
-    up = FaultModel(spec, seed=2 * seed)  # service -> autopilot
-    down = FaultModel(replace(spec, reboots=()), seed=2 * seed + 1)  # autopilot -> service
+    up = FaultModel(spec, seed=2 * seed) if models is None else models[0]  # service -> autopilot
+    down = (  # autopilot -> service
+        FaultModel(replace(spec, reboots=()), seed=2 * seed + 1) if models is None else models[1]
+    )
     records: list[dict[str, Any]] = []
     with MockSitl(sc, sim_cfg, seed=seed, speedup=speedup, endpoints=["udpin:127.0.0.1:0"]) as sitl:
         sim_port = sitl.addresses[0][1]
@@ -148,6 +170,10 @@ async def fly(
                 autopilot=(svc_cfg.autopilot_sysid, svc_cfg.autopilot_compid),
                 source=(svc_cfg.source_sysid, svc_cfg.source_compid),
                 tlog=tlog,
+                signing_key=load_signing_key(svc_cfg.signing_key_file)
+                if svc_cfg.signing_key_file
+                else None,
+                signing_required=svc_cfg.signing_required,
                 command_timeout_s=svc_cfg.command_timeout_s,
                 command_retries=svc_cfg.command_retries,
             )
@@ -175,7 +201,9 @@ async def fly(
                     task = asyncio.ensure_future(svc.run())
                     try:
                         await asyncio.wait_for(
-                            asyncio.gather(task, _during(sitl, task, actions or [])),
+                            asyncio.gather(
+                                task, _during(Rig(sitl, proxy, backend, svc), task, actions or [])
+                            ),
                             wall_timeout_s,
                         )
                     finally:
