@@ -148,13 +148,17 @@ def test_position_target_arrives_in_predicted_sim_time(sitl_factory):
     assert gcs.command(511, 32, 100_000) == 0  # LOCAL_POSITION_NED too
     assert gcs.command(176, 1, GUIDED) == 0 and gcs.command(400, 1) == 0
     lat, lon = ned_to_latlon(0, 60, DEFAULT_ORIGIN.lat, DEFAULT_ORIGIN.lon)
-    t0 = gcs.sim_s()
+    applied: list[float] = []  # sim time the mock applied the target (client latency aside)
+    sitl.autopilot.hooks.append(
+        lambda ap: applied.append(ap.t_us / 1e6) if ap.guided.sub == "wp" and not applied
+        else None)
     gcs.mav.set_position_target_global_int_send(0, 1, 1, 6, POS_ONLY, round(float(lat) * 1e7),
                                                 round(float(lon) * 1e7), 0, 0, 0, 0, 0, 0, 0,
                                                 0, 0)
     reached = gcs.wait("MISSION_ITEM_REACHED", timeout=20)
     assert reached.seq == 0
-    assert abs((reached.sim_t - t0) - (60 / 2.0 + 2.0)) < 3.0  # trapezoid: WP_SPEED 2, accel 1
+    # trapezoid at WP_SPEED 2 m/s, accel 1 m/s^2: 60/2 + 2 = 32 s (sim_t is 0.1 s resolution)
+    assert reached.sim_t - applied[0] == pytest.approx(60 / 2.0 + 2.0, abs=1.0)
     pos = gcs.wait("LOCAL_POSITION_NED", lambda m: m.time_boot_ms / 1000 >= reached.sim_t)
     assert math.hypot(pos.x, pos.y - 60) < 2.0 + 0.5  # WP_RADIUS (+ coasting since arrival)
     echo = gcs.wait("POSITION_TARGET_GLOBAL_INT")
@@ -169,12 +173,12 @@ def test_velocity_target_stops_three_sim_seconds_after_the_last(sitl_factory):
         gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, VEL_ONLY, 0, 0, 0, 1.5, 0, 0,
                                                    0, 0, 0, 0, 0)
         time.sleep(0.02)  # ~0.5 s of sim time
-    t_last = gcs.sim_s()
     hud = gcs.wait("VFR_HUD", lambda m: m.groundspeed > 1.0)
     assert hud.heading in (0, 359, 1)
     text = gcs.wait("STATUSTEXT", lambda m: m.text.startswith("target not received"))
     assert text.text == "target not received last 3.0 secs, stopping"
-    assert 2.0 < text.sim_t - t_last < 4.0
+    t_last = sitl.autopilot.guided.target_time_us / 1e6  # when the mock got the last one
+    assert text.sim_t - t_last == pytest.approx(3.0, abs=0.15)
     gcs.wait("VFR_HUD", lambda m: m.groundspeed < 0.1, timeout=10)
 
 
@@ -196,10 +200,11 @@ def test_gcs_failsafe_to_hold_over_the_wire(sitl_factory):
     assert gcs.command(511, 33, 100_000) == 0
     assert gcs.command(176, 1, GUIDED) == 0 and gcs.command(400, 1) == 0
     gcs.mav.heartbeat_send(6, 8, 0, 0, 0)
-    t_last = gcs.sim_s()
     hb = gcs.wait("HEARTBEAT", lambda m: m.custom_mode == HOLD, timeout=15)
     assert hb.system_status == 5  # CRITICAL while the failsafe is triggered
-    assert 6.0 < hb.sim_t - t_last < 7.5  # FS_GCS_TIMEOUT 5 + FS_TIMEOUT 1.5 (+ latency)
+    t_last = sitl.autopilot.gcs_last_seen_us / 1e6  # the mock's record of the last GCS heartbeat
+    # FS_GCS_TIMEOUT 5 + FS_TIMEOUT 1.5, checked at 10 Hz; sim_t resolution 0.1 s
+    assert hb.sim_t - t_last == pytest.approx(6.5, abs=0.25)
     assert any(t.text == "GCS Failsafe" for t in sitl.statustexts)
 
 

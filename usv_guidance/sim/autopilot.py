@@ -494,6 +494,11 @@ class Autopilot:
         return True  # the mock's EKF never fails
 
     @property
+    def gcs_last_seen_us(self) -> int | None:
+        """Sim time of the last HEARTBEAT/MANUAL_CONTROL/RC override from SYSID_MYGCS."""
+        return self._gcs_seen_us
+
+    @property
     def failsafe_active(self) -> bool:
         return bool(self._fs_triggered)
 
