@@ -254,20 +254,59 @@ def test_enabled_inclusion_fence_refuses_targets_outside():
     assert ap.nav.dest == (40, 0)
 
 
-def test_auto_mission_runs_reports_and_holds():
-    ap, gcs = make()
-    wps = [(0, 16, 0, 0, 0, 0), (3, 16, 0, 0, *e7(30, 0)), (3, 178, 1, 3.0, 0, 0),
-           (3, 16, 0, 0, *e7(30, 30))]
-    assert upload(gcs, wps) == ACCEPTED
+def run_auto(gcs: Gcs, items: list[tuple], seconds: float = 150) -> list:
+    assert upload(gcs, [(0, 16, 0, 0, 0, 0)] + items) == ACCEPTED
     assert gcs.mode(AUTO) == ACCEPTED
     assert gcs.arm() == ACCEPTED
-    got = gcs.run(120, until=lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == HOLD)
+    return gcs.run(seconds, until=lambda m: m.get_type() == "STATUSTEXT"
+                   and m.text == "Mission Complete")
+
+
+def test_auto_mission_passes_waypoints_and_stops_in_auto():
+    ap, gcs = make()
+    speeds = []
+    ap.hooks.append(lambda a: speeds.append((a.state.n, a.state.e, a.state.u)))
+    got = run_auto(gcs, [(3, 16, 0, 0, *e7(30, 0)), (3, 178, 1, 3.0, 0, 0),
+                         (3, 16, 0, 0, *e7(30, 30)), (3, 31337, 0, 0, 0, 0)])
     assert [m.seq for m in got if m.get_type() == "MISSION_ITEM_REACHED"] == [1, 3]
     texts = [m.text for m in got if m.get_type() == "STATUSTEXT"]
-    assert texts[0].startswith("Reached waypoint #1") and "Mission Complete" in texts
-    assert ap.mode == HOLD and math.hypot(ap.state.n - 30, ap.state.e - 30) < 3
-    cur = [m for m in got if m.get_type() == "MISSION_CURRENT"]
-    assert {m.seq for m in cur} >= {1, 3} and cur[0].total == 3
+    assert texts[0] == "Reached waypoint #1"
+    assert "speed: 3.0 m/s" in texts and "Skipping invalid cmd #31337" in texts
+    assert texts[-1] == "Mission Complete"
+    # waypoint 1 has a successor: passed at speed, not stopped at
+    near_wp1 = [u for n, e, u in speeds if math.hypot(n - 30, e) < 3]
+    assert min(near_wp1) > 1.0
+    gcs.run(20)
+    assert ap.mode == AUTO and ap.auto.sub == "stop" and abs(ap.state.u) < 0.1
+    assert math.hypot(ap.state.n - 30, ap.state.e - 30) < 4
+    gcs.clear()
+    got = gcs.run(3)
+    assert not [m for m in got if m.get_type() == "POSITION_TARGET_GLOBAL_INT"]  # HOLD-like
+    cur = [m for m in got if m.get_type() == "MISSION_CURRENT"][-1]
+    assert (cur.seq, cur.total, cur.mission_state) == (4, 4, 5)
+
+
+def test_auto_loiter_time_and_done_behaviour_loiter():
+    ap, gcs = make()
+    gcs.send(mav.MAVLink_param_set_message(1, 1, b"MIS_DONE_BEHAVE", 1, 2))
+    got = run_auto(gcs, [(3, 16, 4, 0, *e7(20, 0))])
+    texts = [m.text for m in got if m.get_type() == "STATUSTEXT"]
+    assert texts == ["Reached waypoint #1. Loiter for 4 seconds", "Mission Complete"]
+    assert [m.seq for m in got if m.get_type() == "MISSION_ITEM_REACHED"] == [1]
+    when = {st.text: st.t_us for st in ap.statustexts}  # reached comes after the loiter time
+    assert when["Mission Complete"] - when["Reached waypoint #1. Loiter for 4 seconds"] == (
+        pytest.approx(4e6, abs=3e4))
+    gcs.clear()
+    got = gcs.run(3)
+    assert ap.mode == AUTO and ap.auto.sub == "loiter"
+    assert [m for m in got if m.get_type() == "POSITION_TARGET_GLOBAL_INT"]  # loitering
+
+
+def test_auto_needs_a_mission():
+    ap, gcs = make()
+    assert gcs.mode(AUTO) == FAILED
+    assert gcs.texts() == ["No Mission. Can't set AUTO.", "Flight mode change failed"]
+    assert gcs.long(300) == FAILED  # MISSION_START
 
 
 def test_rtl_returns_home_and_is_not_armable():

@@ -35,6 +35,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from ..geo import latlon_to_ned, ned_to_latlon
 from ..scenario import DEFAULT_ORIGIN, GeoOrigin
+from .auto import AutoMode
 from .config import SimConfig
 from .dynamics import BoatState, Disturbances, LagBuffer, Plant, wrap_2pi, wrap_pi
 from .mission import MISSION, MissionItem, MissionStore
@@ -159,9 +160,8 @@ class Autopilot:
         self.mission = MissionStore(self._home_item)
         self._links: dict[int, _Link] = {}
         self._speed_override: float | None = None
-        self._loiter_point: tuple[float, float] | None = None
-        self._auto_seq = 1
-        self._auto_hold_until_us: int | None = None
+        self.loiter_point: tuple[float, float] | None = None
+        self.auto = AutoMode(self)
         self._rtl_reached = False
         self._gcs_seen_us: int | None = None
         self._fs_bits = 0
@@ -276,7 +276,7 @@ class Autopilot:
         if number not in _ENTERABLE or not self._enter(number):
             self.send_text(WARNING, "Flight mode change failed")
             return False
-        self._broadcast(self._heartbeat())  # Rover queues a heartbeat after a mode change
+        self.broadcast(self._heartbeat())  # Rover queues a heartbeat after a mode change
         return True
 
     def _enter(self, number: int) -> bool:
@@ -287,30 +287,29 @@ class Autopilot:
             return False
         if number in (LOITER, RTL, SMART_RTL) and not self.position_ready:
             return False  # no stopping point / no home without a position
-        if number == AUTO and self.mission.count(MISSION) <= 1:
-            return False  # "fail to enter auto if no mission commands"
+        previous = self.mode
         self.mode = number
         self._speed_override = None  # wp_nav.init() in every navigating mode's _enter
         self.nav.stop_wp()
         if number == GUIDED:
             self.guided = _Guided()
             if self.position_ready:
-                self._start_loiter()  # a boat starts GUIDED loitering at its stopping point
+                self.start_loiter()  # a boat starts GUIDED loitering at its stopping point
             else:
                 self.guided.sub = "stop"
         elif number == LOITER:
-            self._start_loiter()
+            self.start_loiter()
         elif number in (RTL, SMART_RTL):
             self._rtl_reached = False
-            self._set_destination(self._home_ne())
-        elif number == AUTO:
-            self._auto_hold_until_us = None
-            self._auto_start(self._auto_seq)
+            self.set_destination(self.home_ne())
+        elif number == AUTO and not self.auto.enter():
+            self.mode = previous
+            return False
         return True
 
-    def _start_loiter(self) -> None:
+    def start_loiter(self) -> None:
         self.nav.stop_wp()
-        self._loiter_point = self.nav.stopping_point(self.est, self._limits())
+        self.loiter_point = self.nav.stopping_point(self.est, self._limits())
         if self.mode == GUIDED:
             self.guided.sub = "loiter"
 
@@ -321,24 +320,24 @@ class Autopilot:
         if m == GUIDED:
             self._run_guided(est, lim)
         elif m == LOITER:
-            self._loiter(est, lim)
+            self.loiter(est, lim)
         elif m in (RTL, SMART_RTL):
             self._run_rtl(est, lim)
         elif m == AUTO:
-            self._run_auto(est, lim)
+            self.auto.update(est, lim)
         else:  # HOLD and the pilot modes without a pilot: motors stop, the boat drifts
             self.nav.idle()
         if not self.armed:
             self.nav.idle()
         return self.nav.u_des, self.nav.r_des
 
-    def _loiter(self, est: Estimate, lim: NavLimits) -> None:
-        if self._loiter_point is None:
-            self._loiter_point = (est.n, est.e)
+    def loiter(self, est: Estimate, lim: NavLimits) -> None:
+        if self.loiter_point is None:
+            self.loiter_point = (est.n, est.e)
         if self.armed:
-            self.nav.update_loiter(self._loiter_point, est, lim)
+            self.nav.update_loiter(self.loiter_point, est, lim)
 
-    def _navigate(self, est: Estimate, lim: NavLimits) -> bool:
+    def navigate(self, est: Estimate, lim: NavLimits) -> bool:
         """AR_WPNav::update(); nothing happens (and nothing is reached) while disarmed."""
         if not self.armed:
             return False
@@ -353,40 +352,41 @@ class Autopilot:
             self.send_text(WARNING, f"target not received last {timeout:.1f} secs, stopping")
             g.have_target = False
         if g.sub == "wp":
-            if self._navigate(est, lim):
+            if self.navigate(est, lim):
                 if g.notify:
                     g.notify = False
-                    self._broadcast(mav.MAVLink_mission_item_reached_message(0))
-                self._start_loiter()
+                    self.broadcast(mav.MAVLink_mission_item_reached_message(0))
+                self.start_loiter()
         elif g.sub in ("heading", "rate"):
             if not g.have_target:
-                self._start_loiter()
-                self._loiter(est, lim)
+                self.start_loiter()
+                self.loiter(est, lim)
             elif g.sub == "heading":
                 self.nav.update_heading(g.heading, g.speed, est, lim)
             else:
                 self.nav.update_rate(g.rate, g.speed, est, lim)
         elif g.sub == "loiter":
-            self._loiter(est, lim)
+            self.loiter(est, lim)
         else:
             self.nav.update_stop(est, lim)
 
     def _run_rtl(self, est: Estimate, lim: NavLimits) -> None:
         if self._rtl_reached:
-            self._loiter(est, lim)
-        elif self._navigate(est, lim):
+            self.loiter(est, lim)
+        elif self.navigate(est, lim):
             self._rtl_reached = True
             self.send_text(INFO, "Reached destination")
-            self._start_loiter()
+            self.start_loiter()
 
     def _guided_timeout_us(self) -> int:
         return int(max(self.params["GUID_TIMEOUT"], 0.1) * 1e6)
 
-    def _set_destination(self, dest: tuple[float, float]) -> bool:
-        """ModeGuided::set_desired_location(): refused inside an enabled exclusion fence."""
+    def set_destination(self, dest: tuple[float, float], fast: bool = False) -> bool:
+        """Mode::set_desired_location(): refused outside an enabled fence. ``fast``: pass the
+        point without stopping (AUTO, another waypoint follows)."""
         if self.params["FENCE_ENABLE"] >= 1 and not self._fence_allows(dest):
             return False
-        self.nav.set_destination(dest, self.est, self._limits())
+        self.nav.set_destination(dest, self.est, self._limits(), fast=fast)
         if self.mode == GUIDED:
             self.guided.sub = "wp"
             self.guided.notify = True
@@ -398,63 +398,14 @@ class Autopilot:
         if m == GUIDED:
             if self.guided.sub == "wp":
                 return self.nav.dest
-            return self._loiter_point if self.guided.sub == "loiter" else None
+            return self.loiter_point if self.guided.sub == "loiter" else None
         if m == LOITER or (m in (RTL, SMART_RTL) and self._rtl_reached):
-            return self._loiter_point
-        if m in (RTL, SMART_RTL, AUTO) and self.nav.wp_active:
+            return self.loiter_point
+        if m in (RTL, SMART_RTL) and self.nav.wp_active:
             return self.nav.dest
         if m == AUTO:
-            return self._loiter_point
+            return self.auto.desired_location()
         return None
-
-    # ------------------------------------------------------------------ AUTO
-    def _auto_start(self, seq: int) -> None:
-        """Run the mission from ``seq``: NAV_WAYPOINT, LOITER_UNLIM and RTL navigate; other
-        commands are skipped except DO_CHANGE_SPEED."""
-        items = self.mission.items(MISSION)
-        while seq < len(items):
-            it = items[seq]
-            if it.command in (_CMD["NAV_WAYPOINT"], _CMD["NAV_LOITER_UNLIM"]):
-                self._auto_seq = seq
-                self._set_destination(self._item_ne(it))
-                return
-            if it.command == _CMD["NAV_RETURN_TO_LAUNCH"]:
-                self._auto_seq = seq
-                self._set_destination(self._home_ne())
-                return
-            if it.command == _CMD["DO_CHANGE_SPEED"] and it.param2 > 0:
-                self._speed_override = it.param2
-            seq += 1
-        self._auto_seq = max(len(items) - 1, 1)
-        self.send_text(INFO, "Mission Complete")
-        self._mission_done()
-
-    def _mission_done(self) -> None:
-        behave = int(self.params["MIS_DONE_BEHAVE"])
-        target = {0: HOLD, 1: LOITER, 2: ACRO, 3: MANUAL}.get(behave, HOLD)
-        self._auto_seq = 1
-        if not self.set_mode(target):
-            self.set_mode(HOLD)
-
-    def _run_auto(self, est: Estimate, lim: NavLimits) -> None:
-        items = self.mission.items(MISSION)
-        if self._auto_seq >= len(items):
-            self._mission_done()
-            return
-        item = items[self._auto_seq]
-        if self._auto_hold_until_us is not None:
-            self._loiter(est, lim)
-            if item.command != _CMD["NAV_LOITER_UNLIM"] and self.t_us >= self._auto_hold_until_us:
-                self._auto_hold_until_us = None
-                self._auto_start(self._auto_seq + 1)
-            return
-        if self._navigate(est, lim):
-            dist = round(self.nav.wp_dist)
-            self.send_text(INFO, f"Reached waypoint #{self._auto_seq} dist {dist}m")
-            self._broadcast(mav.MAVLink_mission_item_reached_message(self._auto_seq))
-            self._start_loiter()
-            hold_s = item.param1 if item.command == _CMD["NAV_WAYPOINT"] else math.inf
-            self._auto_hold_until_us = self.t_us + int(min(hold_s, 1e6) * 1e6)
 
     # ================================================================== failsafe
     def _gcs_failsafe_check(self) -> None:
@@ -521,7 +472,7 @@ class Autopilot:
             return True
         self.armed = False
         if self.mode != AUTO:
-            self._auto_seq = 1  # mission.reset() on disarm outside AUTO
+            self.auto.reset()  # mission.reset() on disarm outside AUTO
         self.send_text(INFO, "Throttle disarmed")
         return True
 
@@ -553,7 +504,7 @@ class Autopilot:
     def _reply(self, link_id: int, msg: mav.MAVLink_message) -> None:
         self._links[link_id].out.append(msg)
 
-    def _broadcast(self, msg: mav.MAVLink_message) -> None:
+    def broadcast(self, msg: mav.MAVLink_message) -> None:
         for link in self._links.values():
             link.out.append(msg)
 
@@ -611,20 +562,22 @@ class Autopilot:
             return DENIED
         if self.mode != GUIDED and not self.set_mode(GUIDED):
             return FAILED
-        if msg.param1 > 0 and not self._set_desired_speed(msg.param1):
+        if msg.param1 > 0 and not self.set_desired_speed(msg.param1):
             return FAILED
-        return ACCEPTED if self._set_destination(self._latlon_ne(msg.x, msg.y)) else FAILED
+        return ACCEPTED if self.set_destination(self._latlon_ne(msg.x, msg.y)) else FAILED
 
     def _cmd_change_speed(self, msg, link_id: int, is_int: bool) -> int:
         if int(msg.param1) not in (0, 1):  # airspeed or groundspeed; climb/descent denied
             return DENIED
-        return ACCEPTED if self._set_desired_speed(msg.param2) else FAILED
+        return ACCEPTED if self.set_desired_speed(msg.param2) else FAILED
 
-    def _set_desired_speed(self, speed: float) -> bool:
-        """Mode::set_desired_speed(): only while driving to a waypoint (AR_WPNav)."""
+    def set_desired_speed(self, speed: float, force: bool = False) -> bool:
+        """Mode::set_desired_speed(): only while driving to a waypoint (AR_WPNav); ``force``
+        for a mission's DO_CHANGE_SPEED, which runs between two legs."""
         navigating = (self.mode == GUIDED and self.guided.sub == "wp") or (
-            self.mode in (AUTO, RTL, SMART_RTL) and self.nav.wp_active)
-        if not navigating or speed < 0.05:
+            self.mode in (RTL, SMART_RTL) and self.nav.wp_active) or (
+            self.mode == AUTO and self.auto.sub in ("wp", "stop"))
+        if not (navigating or force) or speed < 0.05:
             return False
         self._speed_override = speed
         return True
@@ -639,15 +592,21 @@ class Autopilot:
 
     def _cmd_set_home(self, msg, link_id: int, is_int: bool) -> int:
         lat, lon = (msg.x / 1e7, msg.y / 1e7) if is_int else (msg.param5, msg.param6)
-        if msg.param1 == 1 or (lat == 0 and lon == 0):
+        return ACCEPTED if self._set_home(msg.param1 == 1, lat, lon) else DENIED
+
+    def set_home_from_item(self, item: MissionItem) -> None:
+        """A mission's DO_SET_HOME (p1 = 1: here)."""
+        self._set_home(item.param1 == 1, item.x / 1e7, item.y / 1e7)
+
+    def _set_home(self, here: bool, lat: float, lon: float) -> bool:
+        """DO_SET_HOME: p1 = 1 or 0/0 = the current position; home moves, the EKF origin not."""
+        if here or (lat == 0 and lon == 0):
             lat, lon = self._ne_latlon(self.est.n, self.est.e)
-            self.home = GeoOrigin(lat, lon, self.origin.alt)
-        else:
-            if not _valid_latlon(round(lat * 1e7), round(lon * 1e7)):
-                return DENIED
-            self.home = GeoOrigin(lat, lon, self.origin.alt)
-        self._broadcast(self._home_position())
-        return ACCEPTED
+        elif not _valid_latlon(round(lat * 1e7), round(lon * 1e7)):
+            return False
+        self.home = GeoOrigin(lat, lon, self.origin.alt)
+        self.broadcast(self._home_position())
+        return True
 
     def _cmd_set_mission_current(self, msg, link_id: int, is_int: bool) -> int:
         seq = int(msg.param1)
@@ -657,12 +616,10 @@ class Autopilot:
         return ACCEPTED
 
     def _set_mission_current(self, seq: int) -> None:
-        self._auto_seq = max(seq, 1)
         if self.mode == AUTO:
-            self._auto_hold_until_us = None
-            self.nav.stop_wp()
-            self._auto_start(self._auto_seq)
-        self._broadcast(self._mission_current())
+            self.nav.stop_wp()  # restart the leg from the stopping point
+        self.auto.set_current(seq)
+        self.broadcast(self._mission_current())
 
     def _cmd_request_message(self, msg, link_id: int, is_int: bool) -> int:
         """REQUEST_MESSAGE: FAILED for ids ArduPilot has no mapping for; data queued after
@@ -749,7 +706,7 @@ class Autopilot:
             self.send_text(INFO, f"Ignoring {msg.get_type()}; set ACC_IGNORE in mask")
             return
         if pos_used:
-            self._set_destination(dest)  # position wins; velocity and yaw are not used
+            self.set_destination(dest)  # position wins; velocity and yaw are not used
         else:
             self._velocity_yaw_target(msg, local and frame in _BODY_FRAMES)
 
@@ -820,7 +777,7 @@ class Autopilot:
             scale = 1 if msg.get_type() == "MISSION_ITEM_INT" else 1e7
             lat, lon = round(msg.x * scale), round(msg.y * scale)
             if _valid_latlon(lat, lon):
-                ok = self._set_destination(self._latlon_ne(lat, lon))
+                ok = self.set_destination(self._latlon_ne(lat, lon))
         self._reply(link_id, _mission_ack(msg, 0 if ok else 1))
 
     def _on_mission_protocol(self, msg, link_id: int) -> None:
@@ -831,7 +788,7 @@ class Autopilot:
         for link, reply in self.mission.handle(msg, link_id, self.t_us):
             self._links[link].out.append(reply)
         if MISSION in self.mission.changed:
-            self._auto_seq = 1
+            self.auto.reset()
         self.mission.changed.clear()
 
     # ------------------------------------------------------------------ params, misc
@@ -848,7 +805,7 @@ class Autopilot:
     def _on_param_set(self, msg, link_id: int) -> None:
         name = msg.param_id
         if self.params.set(name, msg.param_value):
-            self._broadcast(self._param_value(name, 65535))  # ArduPilot: index -1, all links
+            self.broadcast(self._param_value(name, 65535))  # ArduPilot: index -1, all links
 
     def _on_timesync(self, msg, link_id: int) -> None:
         if msg.tc1 == 0:
@@ -927,10 +884,10 @@ class Autopilot:
         n, e = latlon_to_ned(lat_e7 / 1e7, lon_e7 / 1e7, self.origin.lat, self.origin.lon)
         return float(n), float(e)
 
-    def _home_ne(self) -> tuple[float, float]:
+    def home_ne(self) -> tuple[float, float]:
         return self._latlon_ne(round(self.home.lat * 1e7), round(self.home.lon * 1e7))
 
-    def _item_ne(self, it: MissionItem) -> tuple[float, float]:
+    def item_ne(self, it: MissionItem) -> tuple[float, float]:
         if it.x == 0 and it.y == 0:
             return (self.est.n, self.est.e)
         return self._latlon_ne(it.x, it.y)
@@ -1034,7 +991,7 @@ class Autopilot:
             10 if ready else 0, 0, round(max(sigma, 0.3) * 1000), 500, 50, 0, 0)
 
     def _home_position(self) -> mav.MAVLink_message:
-        hn, he = self._home_ne()
+        hn, he = self.home_ne()
         return mav.MAVLink_home_position_message(
             round(self.home.lat * 1e7), round(self.home.lon * 1e7), round(self.home.alt * 1000),
             hn, he, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.t_us)
@@ -1063,9 +1020,14 @@ class Autopilot:
 
     def _mission_current(self) -> mav.MAVLink_message:
         count = self.mission.count(MISSION)
-        state = 1 if count <= 1 else (3 if self.mode == AUTO else 2)
+        if count <= 1:
+            state = 1  # NO_MISSION
+        elif self.auto.complete:
+            state = 5  # COMPLETE
+        else:
+            state = 3 if self.mode == AUTO else 2  # ACTIVE / NOT_STARTED
         return mav.MAVLink_mission_current_message(
-            self._auto_seq if count > 1 else 0, max(count - 1, 0), state,
+            self.auto.seq if count > 1 else 0, max(count - 1, 0), state,
             1 if self.mode == AUTO else 2)
 
     def _servo_output_raw(self) -> mav.MAVLink_message:

@@ -108,6 +108,8 @@ class Navigator:
         self._pt = (0.0, 0.0)  # shaped target position
         self._s = 0.0  # shaped target speed along its direction
         self.wp_active = False
+        self.fast = False
+        self._leg_from = (0.0, 0.0)
         # reporting (NAV_CONTROLLER_OUTPUT)
         self.wp_dist = 0.0
         self.wp_bearing = 0.0
@@ -115,8 +117,13 @@ class Navigator:
         self.xtrack = 0.0
 
     # ------------------------------------------------------------------ waypoints
-    def set_destination(self, dest: tuple[float, float], est: Estimate, lim: NavLimits) -> None:
-        """New destination; the shaped target starts at the stopping point unless already active."""
+    def set_destination(self, dest: tuple[float, float], est: Estimate, lim: NavLimits,
+                        fast: bool = False) -> None:
+        """New destination; the shaped target starts at the stopping point unless already
+        active. ``fast``: keep speed through it (another waypoint follows): reached once the
+        boat is within WP_RADIUS or past the line through it square to the leg."""
+        self._leg_from = self._pt if self.wp_active else (est.n, est.e)
+        self.fast = fast
         if not self.wp_active:
             self._pt = self.stopping_point(est, lim)
             dn, de = dest[0] - self._pt[0], dest[1] - self._pt[1]
@@ -142,7 +149,8 @@ class Navigator:
         d = math.hypot(dn, de)
         vtn = vte = 0.0
         if d > 1e-9:
-            s_allowed = min(lim.wp_speed, math.sqrt(2.0 * lim.accel * d))
+            s_allowed = lim.wp_speed if self.fast else min(lim.wp_speed,
+                                                           math.sqrt(2.0 * lim.accel * d))
             self._s = max(0.0, _slew(self._s, s_allowed, lim.accel * dt))
             step = self._s * dt
             if step >= d:
@@ -181,6 +189,10 @@ class Navigator:
         self.wp_bearing = math.atan2(be, bn)
         self.nav_bearing = math.atan2(vce, vcn) if vc > 1e-6 else self.wp_bearing
         self.xtrack = 0.0
+        if self.fast:
+            ln, le = dn_ - self._leg_from[0], de_ - self._leg_from[1]
+            past = (est.n - dn_) * ln + (est.e - de_) * le > 0  # beyond the finish line
+            return self.wp_dist < lim.wp_radius or past
         return math.hypot(dn_ - tn, de_ - te) < 0.01 and self.wp_dist < lim.wp_radius
 
     def stopping_point(self, est: Estimate, lim: NavLimits) -> tuple[float, float]:
