@@ -38,7 +38,6 @@ judged in its time, while a silent link still times out in wall time.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import math
 import time
@@ -93,6 +92,8 @@ class ServiceConfig:
     cruise_speed_m_s: float = _f(2.0, 0.1, 20.0, exclusive=True)
     max_speed_m_s: float = _f(3.0, 0.1, 20.0, exclusive=True)
     obstacle_margin_m: float = _f(2.0, 0.0, 100.0)
+    slow_zone_m: float = _f(15.0, 0.0, 1000.0, exclusive=True)
+    min_speed_m_s: float = _f(0.75, 0.1, 20.0, exclusive=True)
     geofence_radius_m: float = _f(0.0, 0.0, 100000.0, help="0 = off; around the EKF origin")
     geofence_polygon_ned: tuple[tuple[float, float], ...] = ()
     use_autopilot_fence: bool = True
@@ -281,6 +282,8 @@ class GuidanceService:
         self._obstacles = Obstacles()
         self._geofence = Geofence()
         self._start_time = 0.0
+        self._speed_sent: float | None = None  # the last DO_CHANGE_SPEED the autopilot took
+        self._speed_cmd = min(config.cruise_speed_m_s, config.max_speed_m_s)
         backend.on_change = self._on_change
 
     # ------------------------------------------------------------------ public
@@ -469,20 +472,16 @@ class GuidanceService:
         step length, so it must see positions sampled a step apart, as in its kinematic runs:
         sampled at every 0.1 s telemetry message it would take a boat circling in a minimum for
         one moving straight. A step is also taken when the time for one step at half the
-        cruise speed has passed (a stalled boat is trapped, not ignored), and at once when the
-        boat is within the goal tolerance.
+        commanded speed has passed (a stalled boat is trapped, not ignored), and at once when
+        the boat is within the goal tolerance.
         """
-        cfg = self.config
         step_m = float(self.planner_config.step_m)
         tolerance = float(self.planner_config.goal_tolerance_m)
-        cruise = min(cfg.cruise_speed_m_s, cfg.max_speed_m_s)
-        max_interval = step_m / (_STALL_FRACTION * cruise)
         leg = 0
         last_seq = -1
         last_pos: np.ndarray | None = None
         travelled = 0.0
         last_tick = -math.inf
-        speed_set = False
         while True:
             await self._position.wait()
             self._position.clear()
@@ -497,6 +496,7 @@ class GuidanceService:
                 travelled += float(np.hypot(*(pos - last_pos)))
             last_pos = pos
             now = self.clock.now()
+            max_interval = step_m / (_STALL_FRACTION * self._speed_cmd)
             near_goal = float(np.hypot(*(mission.goals[leg] - pos))) <= tolerance
             if not (travelled >= step_m or now - last_tick >= max_interval or near_goal):
                 continue
@@ -516,12 +516,32 @@ class GuidanceService:
                 last_tick = -math.inf  # plan the next leg at once
                 continue
             self._set_target(self._make_setpoint(pos, step, mission.goals[leg], s.heading_deg))
-            if self._target is not None and self.streaming and not speed_set:
-                # Rover refuses DO_CHANGE_SPEED in its GUIDED loiter sub-mode: send it once a
-                # position target is driving the boat.
-                speed_set = True
-                with contextlib.suppress(CommandRejected):
-                    await self.backend.set_speed(cruise)
+            if self._target is not None and self.streaming:
+                await self._pace(pos)
+
+    async def _pace(self, pos: np.ndarray) -> None:
+        """Slow down near obstacles: a boat turns inside a smaller circle at a lower speed.
+
+        The speed ramps from the cruise speed, ``slow_zone_m`` out from the carrot margin, down
+        to ``min_speed_m_s`` at the margin; DO_CHANGE_SPEED goes out when the wanted speed
+        moves by a quarter m/s (Rover applies a change at most every 500 ms anyway). The first
+        one is sent once a position target drives the boat: Rover refuses DO_CHANGE_SPEED in
+        its GUIDED loiter sub-mode.
+        """
+        cfg = self.config
+        cruise = min(cfg.cruise_speed_m_s, cfg.max_speed_m_s)
+        clear = float(self._obstacles.clearance(pos)) if len(self._obstacles) else math.inf
+        frac = min(max((clear - cfg.obstacle_margin_m) / cfg.slow_zone_m, 0.0), 1.0)
+        want = min(cfg.min_speed_m_s, cruise) + frac * max(cruise - cfg.min_speed_m_s, 0.0)
+        want = round(want * 4.0) / 4.0 or cfg.min_speed_m_s
+        if self._speed_sent is not None and abs(want - self._speed_sent) < 0.25 - 1e-9:
+            return
+        try:
+            await self.backend.set_speed(want)
+        except CommandRejected as exc:
+            log.debug("speed %s refused: %s", want, exc)
+            return
+        self._speed_sent = self._speed_cmd = want
 
     def _set_target(self, sp: Setpoint | None) -> None:
         """Make ``sp`` the streamed setpoint and send it at once (None keeps the old one)."""

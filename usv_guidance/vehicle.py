@@ -122,6 +122,7 @@ class VehicleTracker:
     def __init__(self) -> None:
         self.state = VehicleState()
         self._last_global: tuple[float, float, float] | None = None  # boot_s, lat, lon
+        self._provisional_origin = False
         self._handlers = {
             "HEARTBEAT": self._heartbeat,
             "GLOBAL_POSITION_INT": self._global,
@@ -148,6 +149,7 @@ class VehicleTracker:
     def _reset(self) -> None:
         self.state = VehicleState(heard=dict(self.state.heard))
         self._last_global = None
+        self._provisional_origin = False
 
     def _heard(self, now: float, *kinds: str) -> dict[str, float]:
         heard = dict(self.state.heard)
@@ -191,7 +193,10 @@ class VehicleTracker:
         changed = {"global"}
         origin = s.origin
         if origin is None and "local" not in s.heard:
-            origin = (lat, lon)  # no better origin known: take the first fix, as the EKF does
+            # No better origin known: take the first fix, as the EKF does. Provisional: a
+            # GPS_GLOBAL_ORIGIN or a local + global pair replaces it.
+            origin = (lat, lon)
+            self._provisional_origin = True
             changes["origin"] = origin
             changed.add("origin")
         if "local" not in s.heard and origin is not None:
@@ -222,12 +227,13 @@ class VehicleTracker:
             "heard": self._heard(now, "local", "position"),
         }
         changed = {"position"}
-        if s.origin is None and self._last_global is not None:
+        if (s.origin is None or self._provisional_origin) and self._last_global is not None:
             # Learn the EKF origin from a local + global pair of the same instant.
             boot_s, lat, lon = self._last_global
             if abs(boot_s - s.time_boot_s) < 0.05:
                 lat0, lon0 = ned_to_latlon(-pos[0], -pos[1], lat, lon)
                 changes["origin"] = (float(lat0), float(lon0))
+                self._provisional_origin = False
                 changed.add("origin")
         self.state = replace(s, **changes)
         return changed
@@ -243,6 +249,7 @@ class VehicleTracker:
 
     def _origin(self, msg: mavlink.MAVLink_message, now: float) -> set[str]:
         origin = (msg.latitude / 1e7, msg.longitude / 1e7)
+        self._provisional_origin = False
         if origin == self.state.origin:
             return set()
         self.state = replace(self.state, origin=origin)

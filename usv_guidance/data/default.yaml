@@ -97,6 +97,8 @@ service:
   max_speed_m_s: 3.0          # hard cap on any commanded speed
   # --- safety
   obstacle_margin_m: 2.0      # no carrot segment within this of an obstacle: hull 1 m + tracking
+  slow_zone_m: 15.0           # speed ramps down over this band outside the margin (tighter turns)
+  min_speed_m_s: 0.75         # speed at the margin: slow enough to turn inside ~1 m
   geofence_radius_m: 0.0      # 0 = off; else setpoints stay within this of the EKF origin
   geofence_polygon_ned: []    # optional inclusion polygon [[n, e], ...] in metres
   use_autopilot_fence: true   # download the fence: exclusions become obstacles
