@@ -180,3 +180,13 @@ def test_paper_variant_differs_only_in_named_options() -> None:
         safety=replace(CFG.safety, enabled=False),
         pso=replace(CFG.pso, weights=replace(CFG.pso.weights, w_g=0.0)),
     )
+
+
+def test_from_inside_an_obstacle_the_step_heads_out() -> None:
+    """A boat pushed inside an obstacle (drift, a late fence) is steered straight out."""
+    obs = Obstacles.from_shapes([((100.0, 100.0), 20.0)])
+    p = make_planner("improved", CFG, obs, GOAL)
+    q = np.array([100.0, 90.0])  # 10 m west of the centre, inside
+    s = p.step(q)
+    np.testing.assert_allclose(s.direction, [0.0, -1.0], atol=1e-12)
+    assert obs.clearance(s.next_point) > obs.clearance(q)

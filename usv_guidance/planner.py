@@ -465,7 +465,8 @@ class Planner:
 
         Probes directions at multiples of ``probe_deg`` either side of ``want`` in one call;
         a segment is free when its clearance is at least the margin (or, when the vessel is
-        already inside the margin, half its present clearance: it may not get closer).
+        already inside the margin, half its present clearance: it may not get closer). From
+        inside an obstacle, the way out is along the nearest boundary's outward normal.
         """
         safety = self.config.safety
         if not want.any():
@@ -484,6 +485,10 @@ class Planner:
             return dirs[int(ok.argmax())]
         if (seg > _TOUCH_M).any():
             return dirs[int(seg.argmax())]
+        if clear <= 0.0:
+            # Already inside (a boat blown onto an island): leave by the shortest way out.
+            dist, normal = self.obstacles.nearest(q)
+            return normal[int(dist.argmin())].copy()
         return np.zeros(2)
 
     def _result(self, direction: np.ndarray, nxt: np.ndarray, f: np.ndarray, mode: str,
