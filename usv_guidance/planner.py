@@ -3,11 +3,15 @@
 Sun et al. 2026, "Path planning for unmanned surface vehicles based on improved artificial
 potential field method" (Ship Science and Technology 48(4)). ``improved`` is the paper's method:
 the improved repulsion of Eq. (8)-(11) and, in a local minimum, the PSO virtual target of
-section 2.2-2.3 (steps 1-9, Eq. (12)-(15)), with three named improvements on by default
-(``escape.remember_minima``, ``escape.line_of_sight``, ``safety.enabled``); ``improved-paper``
-switches them off and is the paper's behaviour exactly. ``traditional`` is the plain APF of
-Eq. (1)-(7), which honestly stalls in the paper's traps. ``sa`` is the APF with a
-simulated-annealing escape after the paper's ref. [14] (Zhao et al. 2022).
+section 2.2-2.3 (steps 1-9, Eq. (12)-(15)), with named improvements on by default: a potential
+bump on each escaped minimum (``escape.remember_minima``), targets visible from the minimum
+(``escape.line_of_sight``), a fallback when a trap repeats where the swarm's target failed
+(``escape.boundary_fallback``: the visibility-graph route on the known map, or tangent-bug
+boundary following, ``escape.fallback``) and a step that never enters an obstacle
+(``safety.enabled``); ``improved-paper`` switches them off and is the paper's behaviour.
+``traditional`` is the plain APF of Eq. (1)-(7), which honestly stalls in the paper's traps.
+``sa`` is the APF with a simulated-annealing escape after the paper's ref. [14] (Zhao et al.
+2022).
 
 The caller gives the current position (and heading, speed and time when it knows them) and gets
 a :class:`PlannerStep`: the commanded unit direction, the next point at ``step_m`` along it, the
