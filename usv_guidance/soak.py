@@ -10,26 +10,35 @@ the setpoint times and the sim's truth. Tests (tests/reliability) and docs/relia
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import contextlib
+import json
+import logging
 import math
+import os
+import tempfile
+import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from usv_guidance.backends.pymavlink import PymavlinkBackend
-from usv_guidance.config import load_config, replace_nested
-from usv_guidance.endpoint import parse_endpoint
-from usv_guidance.events import EventLog
-from usv_guidance.faults import FaultModel, FaultProxy, FaultSpec
-from usv_guidance.link import load_signing_key
-from usv_guidance.mission import mission_from_scenario
-from usv_guidance.scenario import Scenario, parse_scenario
-from usv_guidance.service import GuidanceService, RunReport
-from usv_guidance.sim.server import MockSitl
-from usv_guidance.tlog import TlogWriter
-from usv_guidance.vehicle import AutopilotClock
+from .backends.pymavlink import PymavlinkBackend
+from .config import load_config, replace_nested
+from .endpoint import Transport, open_transport, parse_endpoint
+from .events import EventLog, new_run_paths
+from .faults import FaultModel, FaultProxy, FaultSpec
+from .geo import ned_to_latlon
+from .link import MavlinkCodec, load_signing_key, mavlink
+from .mission import mission_from_scenario
+from .obstacles import Obstacles
+from .scenario import DEFAULT_ORIGIN, Scenario, parse_scenario
+from .service import GuidanceService, RunReport
+from .sim.server import MockSitl
+from .tlog import TlogWriter
+from .vehicle import AutopilotClock
 
 # Obstacles on and beside the line: the planner has to steer round them, so a bad link can
 # cause a collision. The margins are wider than the defaults: with the defaults the boat grazes
@@ -224,3 +233,343 @@ async def fly(
         setpoint_times,
         counters,
     )
+
+
+# ------------------------------------------------------------------------------ the soak
+# Two ends of a loop, with obstacles between: the boat flies A -> B, B -> A, ... and each leg
+# is a new mission uploaded by a GCS (as an operator would), so the service's long-running
+# mode (download the mission when GUIDED is selected) is what runs for hours.
+LOOP = {**DETOUR, "name": "loop"}
+LOOP_ENDS = ((110.0, 0.0), (0.0, 0.0))
+SOAK_FAULTS = FaultSpec(
+    loss=0.05, latency_ms=100, jitter_ms=50, duplicate=0.02, reorder=0.02, corrupt=0.01
+)
+
+
+@dataclass
+class Sample:
+    """One look at the process, every ``sample_s`` of sim time."""
+
+    sim_s: float
+    wall_s: float
+    rss_mb: float
+    fds: int
+    tasks: int
+    threads: int
+    missions: int
+    setpoints: int
+    records: int
+    collisions: int
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/status", encoding="ascii") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return math.nan
+
+
+def _fds() -> int:
+    return len(os.listdir("/proc/self/fd"))
+
+
+class _Gcs:
+    """A minimal ground station on its own link: heartbeats, mission upload, GUIDED."""
+
+    def __init__(self, transport: Transport, target: tuple[int, int], origin: tuple[float, float]):
+        self.t = transport
+        self.codec = MavlinkCodec(255, 190)
+        self.target = target
+        self.origin = origin
+        self.inbox: asyncio.Queue[mavlink.MAVLink_message] = asyncio.Queue(maxsize=1000)
+
+    async def receive(self) -> None:
+        while True:
+            for msg in self.codec.receive_data(await self.t.recv()):
+                if msg.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"):
+                    self.inbox.put_nowait(msg)
+
+    async def heartbeats(self) -> None:
+        while True:
+            self.send(self.codec.mav.heartbeat_encode(6, 8, 0, 0, 4))  # GCS, invalid autopilot
+            await asyncio.sleep(0.05)  # 1 Hz at 20x; the mock does not care how often
+
+    def send(self, msg: mavlink.MAVLink_message) -> None:
+        self.t.send(self.codec.encode(msg))
+
+    async def upload(self, items: list[tuple[int, float, float, float]], mission_type: int) -> None:
+        """The mission protocol's upload of (command, param1, n, e) items; waits for the ACK."""
+        while not self.inbox.empty():
+            self.inbox.get_nowait()
+        m = self.codec.mav
+        async with asyncio.timeout(30):
+            self.send(m.mission_count_encode(*self.target, len(items), mission_type))
+            while True:
+                msg = await self.inbox.get()
+                if msg.get_type() == "MISSION_ACK":
+                    return
+                command, p1, n, e = items[msg.seq]
+                lat, lon = ned_to_latlon(n, e, *self.origin)
+                self.send(
+                    m.mission_item_int_encode(
+                        *self.target,
+                        msg.seq,
+                        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                        command,
+                        0,
+                        1,
+                        p1,
+                        0,
+                        0,
+                        0,
+                        round(float(lat) * 1e7),
+                        round(float(lon) * 1e7),
+                        0,
+                        mission_type,
+                    )
+                )
+
+    async def fence(self, obstacles: Obstacles) -> None:
+        """The circles as exclusion fence circles: how the service learns them on each leg."""
+        items = [
+            (mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, float(r), float(c[0]), float(c[1]))
+            for c, r in zip(obstacles.centers, obstacles.radii, strict=True)
+        ]
+        await self.upload(items, mavlink.MAV_MISSION_TYPE_FENCE)
+
+    async def upload_and_guide(self, goal_ne: tuple[float, float]) -> None:
+        """Upload home + one waypoint, then select GUIDED (what the service waits for)."""
+        wp = mavlink.MAV_CMD_NAV_WAYPOINT
+        await self.upload(
+            [(wp, 0.0, 0.0, 0.0), (wp, 0.0, *goal_ne)], mavlink.MAV_MISSION_TYPE_MISSION
+        )
+        self.send(
+            self.codec.mav.command_long_encode(
+                *self.target, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 15, 0, 0, 0, 0, 0
+            )
+        )
+
+
+async def soak(
+    sim_s: float,
+    *,
+    spec: FaultSpec = SOAK_FAULTS,
+    speedup: float = 20.0,
+    sample_s: float = 60.0,
+    seed: int = 0,
+    log_dir: Path | None = None,
+    on_sample: Callable[[Sample], None] | None = None,
+) -> list[Sample]:
+    """Loop missions for ``sim_s`` of sim time with ``spec`` on the service's link."""
+    sc = scenario(LOOP)
+    cfg = load_config()
+    svc_cfg = replace(cfg.service, **{**DETOUR_SERVICE, "command_retries": 8})
+    planner_cfg = replace_nested(cfg.planner, sc.planner_overrides, source=sc.source, key="planner")
+    up = FaultModel(spec, seed=2 * seed)
+    down = FaultModel(replace(spec, reboots=()), seed=2 * seed + 1)
+    counts = {"records": 0, "missions": 0}
+    completed = asyncio.Event()
+
+    def on_record(rec: dict[str, Any]) -> None:
+        counts["records"] += 1
+        if rec["type"] == "mission_complete":
+            counts["missions"] += 1
+            completed.set()
+
+    samples: list[Sample] = []
+    wall0 = time.monotonic()
+    with contextlib.ExitStack() as stack:
+        sitl = stack.enter_context(
+            MockSitl(
+                sc,
+                cfg.sim,
+                seed=seed,
+                speedup=speedup,
+                endpoints=["udpin:127.0.0.1:0", "udpin:127.0.0.1:0"],
+            )
+        )
+        events = tlog = None
+        if log_dir is not None:
+            paths = new_run_paths(log_dir, "soak")
+            events = stack.enter_context(EventLog.create(paths.events))
+            tlog = TlogWriter.create(paths.tlog)
+        proxy = FaultProxy(
+            ("127.0.0.1", 0), ("127.0.0.1", sitl.addresses[0][1]), up, down, time_scale=speedup
+        )
+        await proxy.start()
+        stack.callback(proxy.close)
+        gcs_link = await open_transport(f"udpout:127.0.0.1:{sitl.addresses[1][1]}")
+        stack.callback(gcs_link.close)
+        origin = sc.origin or DEFAULT_ORIGIN
+        gcs = _Gcs(gcs_link, (sitl.sysid, 1), (origin.lat, origin.lon))
+        backend = PymavlinkBackend(
+            parse_endpoint(f"udpout:127.0.0.1:{proxy.listen_address[1]}"),
+            clock=AutopilotClock(),
+            autopilot=(svc_cfg.autopilot_sysid, svc_cfg.autopilot_compid),
+            source=(svc_cfg.source_sysid, svc_cfg.source_compid),
+            tlog=tlog,
+            command_timeout_s=svc_cfg.command_timeout_s,
+            command_retries=svc_cfg.command_retries,
+        )
+        svc = GuidanceService(
+            svc_cfg,
+            planner_cfg,
+            backend,
+            mission=mission_from_scenario(sc),
+            set_guided=True,
+            arm=True,
+            one_shot=False,
+            events=events,
+            on_record=on_record,
+            seed=seed,
+        )
+
+        def sample() -> Sample:
+            s = Sample(
+                sitl.t_s,
+                time.monotonic() - wall0,
+                _rss_mb(),
+                _fds(),
+                len(asyncio.all_tasks()),
+                threading.active_count(),
+                counts["missions"],
+                svc.report.setpoints_sent,
+                counts["records"],
+                len(sitl.truth.collisions),
+            )
+            samples.append(s)
+            if on_sample is not None:
+                on_sample(s)
+            return s
+
+        async def operator() -> None:
+            await gcs.fence(sc.obstacles)  # before the service's first fence download
+            leg = 0
+            next_sample = 0.0
+            while sitl.t_s < sim_s:
+                if completed.is_set():
+                    completed.clear()
+                    leg += 1
+                    await gcs.upload_and_guide(LOOP_ENDS[leg % 2])
+                if sitl.t_s >= next_sample:
+                    sample()
+                    next_sample += sample_s
+                with contextlib.suppress(TimeoutError):
+                    async with asyncio.timeout(0.05):
+                        await completed.wait()
+            sample()
+            svc.request_stop("soak over")
+
+        async with backend, asyncio.TaskGroup() as tg:
+            helpers = [
+                tg.create_task(gcs.receive(), name="soak.gcs-rx"),
+                tg.create_task(gcs.heartbeats(), name="soak.gcs-heartbeat"),
+                tg.create_task(operator(), name="soak.operator"),
+            ]
+            await tg.create_task(svc.run(), name="soak.service")
+            for task in helpers:  # they only end by cancellation
+                task.cancel()
+    return samples
+
+
+# ------------------------------------------------------------------------------ command line
+def _figure(samples: list[Sample], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = [s.sim_s / 60.0 for s in samples]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    rates = [0.0] + [
+        (b.setpoints - a.setpoints) / max(b.sim_s - a.sim_s, 1e-9)
+        for a, b in zip(samples, samples[1:], strict=False)
+    ]
+    panels = [
+        ("resident memory, MB", [s.rss_mb for s in samples]),
+        ("open file descriptors / asyncio tasks", [s.fds for s in samples]),
+        ("setpoints per sim second (window)", rates),
+        ("missions completed", [s.missions for s in samples]),
+    ]
+    for ax, (label, ys) in zip(axes.flat, panels, strict=True):
+        ax.plot(t, ys, marker=".", lw=1)
+        ax.set_title(label, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0, 1].plot(t, [s.tasks for s in samples], marker=".", lw=1)
+    axes[0, 1].legend(["fds", "tasks"], fontsize=8)
+    for ax in axes[1]:
+        ax.set_xlabel("sim time, min")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m usv_guidance.soak``: loop missions for hours of sim time with faults on."""
+    parser = argparse.ArgumentParser(prog="python -m usv_guidance.soak", description=main.__doc__)
+    parser.add_argument("--sim-hours", type=float, default=2.0)
+    parser.add_argument("--speedup", type=float, default=20.0)
+    parser.add_argument("--sample-s", type=float, default=60.0, help="sim seconds per sample")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-faults", action="store_true")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="PREFIX",
+        help="write PREFIX.json (samples) and PREFIX.png (figure)",
+    )
+    args = parser.parse_args(argv)
+    spec = FaultSpec() if args.no_faults else SOAK_FAULTS
+    log = logging.getLogger("usv_guidance.soak")
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+
+    def show(s: Sample) -> None:
+        log.info(
+            "sim %7.0f s  wall %6.1f s  rss %6.1f MB  fds %3d  tasks %3d  missions %4d  "
+            "setpoints %7d  collisions %d",
+            s.sim_s,
+            s.wall_s,
+            s.rss_mb,
+            s.fds,
+            s.tasks,
+            s.missions,
+            s.setpoints,
+            s.collisions,
+        )
+
+    with tempfile.TemporaryDirectory() as tmp:
+        samples = asyncio.run(
+            soak(
+                args.sim_hours * 3600.0,
+                spec=spec,
+                speedup=args.speedup,
+                sample_s=args.sample_s,
+                seed=args.seed,
+                log_dir=Path(tmp),
+                on_sample=show,
+            )
+        )
+        logs = {p.name.split(".", 1)[1]: p.stat().st_size for p in Path(tmp).iterdir()}
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        doc = {
+            "faults": spec.describe(),
+            "speedup": args.speedup,
+            "seed": args.seed,
+            "log_bytes": logs,
+            "samples": [vars(s) for s in samples],
+        }
+        args.out.with_suffix(".json").write_text(json.dumps(doc, indent=1) + "\n")
+        _figure(
+            samples,
+            args.out.with_suffix(".png"),
+            f"soak: {args.sim_hours:g} h sim at {args.speedup:g}x, {spec.describe()}",
+        )
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
