@@ -370,3 +370,39 @@ def test_gcs_failsafe_off_by_default_and_rtl_action():
     heartbeat(gcs)
     gcs.run(7)
     assert ap.mode == RTL
+
+
+# ---------------------------------------------------------------------- reboot
+def test_scheduled_reboot_goes_quiet_then_boots_fresh_keeping_stored_state():
+    ap, gcs = guided_armed()
+    assert upload(gcs, [(0, 16, 0, 0, 0, 0), (3, 16, 0, 0, *e7(30, 0))]) == ACCEPTED
+    gcs.send(mav.MAVLink_param_set_message(1, 1, b"WP_SPEED", 3.0, 9))
+    gcs.local(POS_ONLY, x=100)
+    ap.schedule_reboot(10.0)
+    gcs.run(10.0)
+    before = ap.t_us
+    gcs.clear()
+    quiet = gcs.run(1.9)
+    assert quiet == [] and ap.booting
+    gcs.send(mav.MAVLink_command_long_message(1, 1, 176, 0, 1, GUIDED, 0, 0, 0, 0, 0))
+    assert gcs.take("COMMAND_ACK") == []
+    got = gcs.run(1.5)
+    hb = [m for m in got if m.get_type() == "HEARTBEAT"]
+    assert hb and hb[0].custom_mode == 0 and not hb[0].base_mode & 128  # MANUAL, disarmed
+    gp = [m for m in got if m.get_type() == "GLOBAL_POSITION_INT"]
+    assert gp[0].time_boot_ms < 1000 < ap.t_us / 1000  # the boot clock restarted
+    assert ap.t_us - before >= 2_000_000 and ap.boots == 2
+    assert ap.params["WP_SPEED"] == 3.0 and ap.mission.count(0) == 2  # stored state kept
+    assert ap.state.n > 5  # the hull kept moving: only the autopilot rebooted
+
+
+def test_reboot_command_acks_then_reboots_and_is_refused_armed():
+    ap, gcs = guided_armed()
+    assert gcs.long(246, 1) == FAILED  # armed
+    gcs.long(400, 0)
+    assert gcs.long(246, 7) == UNSUPPORTED
+    assert gcs.long(246, 1) == ACCEPTED
+    gcs.run(0.5)
+    assert ap.booting
+    gcs.run(2.0)
+    assert not ap.booting and ap.mode == 0

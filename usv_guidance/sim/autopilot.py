@@ -72,7 +72,7 @@ _CMD = {"NAV_WAYPOINT": 16, "NAV_LOITER_UNLIM": 17, "NAV_RETURN_TO_LAUNCH": 20,
         "DO_SET_MISSION_CURRENT": 224, "MISSION_START": 300, "COMPONENT_ARM_DISARM": 400,
         "GET_HOME_POSITION": 410, "GET_MESSAGE_INTERVAL": 510, "SET_MESSAGE_INTERVAL": 511,
         "REQUEST_MESSAGE": 512, "REQUEST_AUTOPILOT_CAPABILITIES": 520,
-        "DO_SET_GLOBAL_ORIGIN": 611}
+        "DO_SET_GLOBAL_ORIGIN": 611, "PREFLIGHT_REBOOT_SHUTDOWN": 246}
 _FORCE_ARM, _FORCE_ARM_DISARM = 2989, 21196
 # Commands that carry a location: as COMMAND_LONG they have no frame -> UNSUPPORTED (contract §3)
 _LOCATION_COMMANDS = {192}  # DO_REPOSITION
@@ -144,7 +144,11 @@ class Autopilot:
         self.sysid = config.sysid
         self.origin = origin
         self.home = origin
-        self.t_us = 0
+        self.t_us = 0  # sim time since the simulation started (truth, physics)
+        self.boot_us = 0  # sim time of the last boot: wire timestamps count from here
+        self.boots = 1
+        self._booting_until_us = 0  # silent while a reboot is in progress
+        self._reboots_at: list[int] = []
         self.tick = 0
         self.mode = MANUAL  # INITIAL_MODE 0
         self.armed = False
@@ -172,6 +176,7 @@ class Autopilot:
         self.hooks: list[Callable[[Autopilot], None]] = []  # called after every step
         self._after_ack: list[mav.MAVLink_message] = []  # sent right after a COMMAND_ACK
         self._text_id = 0
+        self._reboot_after_ack = False
         # MAVLink 2 signing key applied to every link (SETUP_SIGNING); the socket server reads
         # it after each message and re-keys its codecs, as GCS_Signing does for all channels.
         self.signing_key: bytes | None = None
@@ -212,7 +217,7 @@ class Autopilot:
     def handle(self, msg: mav.MAVLink_message, link_id: int) -> None:
         """Apply one decoded message from a peer on ``link_id``; replies are queued."""
         kind = msg.get_type()
-        if not self._addressed_to_me(msg) or not self._accept_packet(msg):
+        if self.booting or not self._addressed_to_me(msg) or not self._accept_packet(msg):
             return
         handler = _HANDLERS.get(kind)
         if handler is not None:
@@ -231,6 +236,9 @@ class Autopilot:
     def _tick(self) -> None:
         """One tick, in usv-dynamics.md 6.5's order: failsafe, mode + navigation,
         disturbances, plant, sensors, truth, telemetry."""
+        if self._reboots_at and self.t_us >= self._reboots_at[0]:
+            self._reboots_at.pop(0)
+            self.reboot()
         if self.tick % _GCS_CHECK_TICKS == 0:
             self._gcs_failsafe_check()
         lim = self._limits()
@@ -248,9 +256,15 @@ class Autopilot:
                                      self.mode_name, self.armed)
             if hit is not None:
                 self.send_text(CRITICAL, f"Collision: hull hit obstacle {hit.obstacle}")
-        for link, reply in self.mission.update(self.t_us):
-            self._links[link].out.append(reply)
-        self._telemetry()
+        if self.booting:
+            for link in self._links.values():
+                link.out.clear()  # a booting autopilot sends nothing
+            if self.t_us >= self._booting_until_us:
+                self._booted()
+        else:
+            for link, reply in self.mission.update(self.t_us):
+                self._links[link].out.append(reply)
+            self._telemetry()
         for hook in self.hooks:
             hook(self)
 
@@ -267,6 +281,43 @@ class Autopilot:
         for link in self._links.values():
             for k, chunk in enumerate(chunks):
                 link.out.append(mav.MAVLink_statustext_message(severity, chunk, text_id, k))
+
+    # ================================================================== reboot
+    @property
+    def booting(self) -> bool:
+        return self.t_us < self._booting_until_us
+
+    def schedule_reboot(self, at_s: float) -> None:
+        """Reboot when sim time reaches ``at_s`` (the fault schedule of a soak test)."""
+        self._reboots_at = sorted([*self._reboots_at, int(at_s * 1e6)])
+
+    def reboot(self, boot_s: float = 2.0) -> None:
+        """Power-cycle the autopilot, not the boat: ``boot_s`` of silence (nothing sent,
+        nothing heard), then a fresh boot: time_boot_ms from 0, disarmed, INITIAL_MODE,
+        default stream rates, no GCS seen yet. Parameters, the mission, the fence, home and
+        the signing key are stored, so they survive; the hull keeps drifting meanwhile."""
+        self.armed = False
+        self.mode = int(self.params["INITIAL_MODE"])
+        self.nav.stop_wp()
+        self.nav.idle()
+        self.guided = _Guided()
+        self.auto.reset()
+        self._speed_override = None
+        self.loiter_point = None
+        self._rtl_reached = False
+        self._gcs_seen_us = None
+        self._fs_bits = self._fs_triggered = 0
+        self._booting_until_us = self.t_us + int(boot_s * 1e6)
+        self.boot_us = self._booting_until_us
+        self._position_ready_us = self.boot_us + int(
+            self.config.autopilot.position_ready_s * 1e6)
+        self.boots += 1
+
+    def _booted(self) -> None:
+        for link_id, link in self._links.items():
+            link.out.clear()
+            link.params_pending.clear()
+            link.streams = LinkStreams(self.params.stream_rates(link_id), self.t_us)
 
     # ================================================================== modes
     def set_mode(self, number: int) -> bool:
@@ -529,6 +580,9 @@ class Autopilot:
         for follow in self._after_ack:
             self._reply(link_id, follow)
         self._after_ack.clear()
+        if self._reboot_after_ack:  # the ACK goes out first, then the autopilot goes quiet
+            self._reboot_after_ack = False
+            self._reboots_at.insert(0, self.t_us + DT_US)  # after this tick's output
 
     def _on_set_mode(self, msg, link_id: int) -> None:
         result = self._set_mode_common(msg.base_mode, msg.custom_mode)
@@ -641,6 +695,15 @@ class Autopilot:
         """DENIED for a bad location, else FAILED: the EKF origin is set once, at boot."""
         lat, lon = (msg.x, msg.y) if is_int else (round(msg.param5 * 1e7), round(msg.param6 * 1e7))
         return FAILED if _valid_latlon(lat, lon) and (lat or lon) else DENIED
+
+    def _cmd_reboot(self, msg, link_id: int, is_int: bool) -> int:
+        """handle_preflight_reboot(): refused armed; p1 1 (reboot) or 3 (bootloader)."""
+        if self.armed:
+            return FAILED
+        if msg.param1 not in (1, 3):
+            return UNSUPPORTED
+        self._reboot_after_ack = True
+        return ACCEPTED
 
     def _cmd_get_home(self, msg, link_id: int, is_int: bool) -> int:
         self._after_ack.append(self._home_position())
@@ -809,7 +872,7 @@ class Autopilot:
 
     def _on_timesync(self, msg, link_id: int) -> None:
         if msg.tc1 == 0:
-            self._reply(link_id, mav.MAVLink_timesync_message(self.t_us * 1000, msg.ts1))
+            self._reply(link_id, mav.MAVLink_timesync_message(self.uptime_us * 1000, msg.ts1))
 
     def _on_ftp(self, msg, link_id: int) -> None:
         """MAVFTP: NAK every request (FileNotFound), ACK terminate/reset, so MAVProxy falls
@@ -874,7 +937,12 @@ class Autopilot:
         return self._limits_cache
 
     def _boot_ms(self) -> int:
-        return (self.t_us // 1000) & 0xFFFFFFFF
+        return (self.uptime_us // 1000) & 0xFFFFFFFF
+
+    @property
+    def uptime_us(self) -> int:
+        """Time since the autopilot last booted (what time_boot_ms / time_usec carry)."""
+        return self.t_us - self.boot_us
 
     def _ne_latlon(self, n: float, e: float) -> tuple[float, float]:
         lat, lon = ned_to_latlon(n, e, self.origin.lat, self.origin.lon)
@@ -986,7 +1054,7 @@ class Autopilot:
         ready = self.position_ready
         sigma = d.cfg.gps_sigma_m if d.cfg is not None else 0.0
         return mav.MAVLink_gps_raw_int_message(
-            self.t_us, 3 if ready else 1, round(lat * 1e7), round(lon * 1e7),
+            self.uptime_us, 3 if ready else 1, round(lat * 1e7), round(lon * 1e7),
             round(self.origin.alt * 1000), 121, 200, round(speed * 100), cog,
             10 if ready else 0, 0, round(max(sigma, 0.3) * 1000), 500, 50, 0, 0)
 
@@ -994,12 +1062,12 @@ class Autopilot:
         hn, he = self.home_ne()
         return mav.MAVLink_home_position_message(
             round(self.home.lat * 1e7), round(self.home.lon * 1e7), round(self.home.alt * 1000),
-            hn, he, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.t_us)
+            hn, he, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.uptime_us)
 
     def _gps_global_origin(self) -> mav.MAVLink_message:
         return mav.MAVLink_gps_global_origin_message(
             round(self.origin.lat * 1e7), round(self.origin.lon * 1e7),
-            round(self.origin.alt * 1000), self.t_us)
+            round(self.origin.alt * 1000), self.uptime_us)
 
     def _position_target(self) -> mav.MAVLink_message | None:
         loc = self._desired_location()
@@ -1033,7 +1101,8 @@ class Autopilot:
     def _servo_output_raw(self) -> mav.MAVLink_message:
         steer, thr = self._outputs()
         return mav.MAVLink_servo_output_raw_message(
-            self.t_us & 0xFFFFFFFF, 0, 1500 + round(500 * steer), 0, 1500 + round(500 * thr),
+            self.uptime_us & 0xFFFFFFFF, 0, 1500 + round(500 * steer), 0,
+            1500 + round(500 * thr),
             0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
     def _rc_channels(self) -> mav.MAVLink_message:
@@ -1150,6 +1219,7 @@ _COMMANDS: dict[int, Callable[[Autopilot, mav.MAVLink_message, int, bool], int]]
     _CMD["REQUEST_MESSAGE"]: Autopilot._cmd_request_message,
     _CMD["GET_HOME_POSITION"]: Autopilot._cmd_get_home,
     _CMD["DO_SET_GLOBAL_ORIGIN"]: Autopilot._cmd_set_global_origin,
+    _CMD["PREFLIGHT_REBOOT_SHUTDOWN"]: Autopilot._cmd_reboot,
     _CMD["REQUEST_AUTOPILOT_CAPABILITIES"]: Autopilot._cmd_capabilities,
     _CMD["SET_MESSAGE_INTERVAL"]: Autopilot._cmd_set_interval,
     _CMD["GET_MESSAGE_INTERVAL"]: Autopilot._cmd_get_interval,

@@ -110,6 +110,10 @@ class MockSitl:
         (ArduPilot's channel 0, the "secure" one) still accepts unsigned packets, the others
         accept only correctly signed ones (and RADIO_STATUS). SETUP_SIGNING at run time
         re-keys every link (refused while armed); an all-zero key turns signing off.
+    reboots_s : sim times at which the autopilot reboots (fault tests): 2 s of silence, then
+        a fresh boot (time_boot_ms from 0, disarmed, MANUAL, default streams) with parameters,
+        mission, fence and home kept. MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN (p1=1, disarmed) does
+        the same on request.
 
     Use
     ---
@@ -140,7 +144,8 @@ class MockSitl:
                  config: SimConfig | None = None, *, seed: int = 0, speedup: float = 1.0,
                  endpoints: Sequence[str] | None = None, instance: int = 0,
                  truth_path: str | Path | None = None, duration_s: float | None = None,
-                 wait_for_peer: bool = True, signing_key: bytes | None = None) -> None:
+                 wait_for_peer: bool = True, signing_key: bytes | None = None,
+                 reboots_s: Sequence[float] = ()) -> None:
         if speedup < 0 or not math.isfinite(speedup):
             raise ConfigError("<cli>", "--speedup", f"expected a number >= 0, got {speedup}")
         if instance < 0 or instance > 200:
@@ -170,6 +175,8 @@ class MockSitl:
                 raise ConfigError("<cli>", "signing_key",
                                   f"expected 32 bytes, got {len(signing_key)}")
             self.autopilot.signing_key = bytes(signing_key)
+        for t in reboots_s:
+            self.autopilot.schedule_reboot(t)
         # mission upload resend/cancel timers in wall terms (speedup 0 runs ~500x)
         self.autopilot.mission.time_scale = max(self.speedup, 1.0) if self.speedup else 1000.0
         self.addresses: list[tuple[str, int] | None] = []
