@@ -559,10 +559,11 @@ class ImprovedPlanner(Planner):
                            pso.sector_share, pso.min_radius_fraction)
         margin = cfg.safety.margin_m if cfg.safety.enabled else 0.0
         extra = self._minima_field if len(self._minima) else None
+        local = _within(self.obstacles, q, radius + cfg.apf.rho0_m)
 
         def objective(points: np.ndarray) -> np.ndarray:
             return virtual_target_cost(
-                points, q, self.goal, self.obstacles, cfg.apf, pso.weights,
+                points, q, self.goal, local, cfg.apf, pso.weights,
                 improved=self.improved, extra_potential=extra, margin_m=margin,
                 line_of_sight=cfg.escape.line_of_sight,
                 sector=(sector.start, sector.width) if pso.sector_constraint else None,
@@ -674,6 +675,16 @@ class SaPlanner(Planner):
 
 
 # ---------------------------------------------------------------------- helpers
+def _within(obstacles: Obstacles, q: np.ndarray, reach: float) -> Obstacles:
+    """The obstacles that come within ``reach`` of q (by bounding circle); the rest cannot
+    act on a swarm confined to a disc of radius reach - rho0 around q, nor block its view."""
+    ref, size = obstacles.reference_points(), obstacles.size()
+    keep = np.linalg.norm(ref - q, axis=-1) - size <= reach
+    nc = obstacles.n_circles
+    polys = tuple(p for p, k in zip(obstacles.polygons, keep[nc:], strict=True) if k)
+    return Obstacles(obstacles.centers[keep[:nc]], obstacles.radii[keep[:nc]], polys)
+
+
 def _point(value: Any) -> np.ndarray:
     p = np.array(value, dtype=float).reshape(-1)
     if p.shape != (2,) or not np.isfinite(p).all():
