@@ -277,9 +277,16 @@ class Planner:
             self._pending += self._end_escape(self._last_q, self._last_t, "failed")
 
     def set_obstacles(self, obstacles: Obstacles) -> None:
-        """Replace the obstacle set (e.g. a downloaded fence); the escape state is kept."""
+        """Replace the obstacle set (e.g. a downloaded fence).
+
+        A swarm target or boundary follow in progress is kept (the safety step sees the new
+        obstacles); a visibility route was planned on the old map, so it ends as failed and
+        the next trap plans again.
+        """
         self.obstacles = obstacles
         self._point_field = PointField(obstacles)
+        if self._escape is not None and self._escape.route is not None:
+            self._pending += self._end_escape(self._last_q, self._last_t, "failed")
 
     def step(self, position: Any, *, heading: float | None = None, speed: float | None = None,
              t: float | None = None, step_m: float | None = None) -> PlannerStep:
