@@ -90,15 +90,18 @@ def test_multi_leg_mission() -> None:
 
 
 def test_random_fields() -> None:
-    """24 seeded fields of 20-45 obstacles of 20-60 m: every one reached, no collision."""
+    """24 seeded fields of 20-45 obstacles of 20-60 m: all reached, no collision, and a median
+    path within 8 % of the shortest collision-free one (the issue's target)."""
+    from usv_guidance.bench.optimal import shortest_path
+
     fields = random_suite(count=24, first_seed=200)
     results = [run("improved", CFG, sc.obstacles, sc.start, sc.goals) for sc in fields]
     failed = [sc.name for sc, r in zip(fields, results, strict=True) if not r.reached]
     collided = [sc.name for sc, r in zip(fields, results, strict=True) if r.collisions]
     assert not failed and not collided
-    ratio = np.median([r.path_length / np.hypot(*(sc.goal - sc.start))
-                       for sc, r in zip(fields, results, strict=True)])
-    assert ratio < 1.35  # of the straight line; the bench compares with the true optimum
+    ratio = [r.path_length / shortest_path(sc.obstacles, sc.start, sc.goal, sides=16).length
+             for sc, r in zip(fields, results, strict=True)]
+    assert np.median(ratio) <= 1.08
 
 
 @pytest.mark.parametrize("fallback", ["visibility", "boundary"])
