@@ -35,10 +35,26 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from ..geo import latlon_to_ned, ned_to_latlon
 from ..scenario import DEFAULT_ORIGIN, GeoOrigin
+from . import telemetry
 from .auto import AutoMode
 from .config import SimConfig
 from .dynamics import BoatState, Disturbances, LagBuffer, Plant, wrap_2pi, wrap_pi
 from .mission import MISSION, MissionItem, MissionStore
+from .modes import (
+    AUTO,
+    ENTERABLE,
+    GUIDED,
+    HOLD,
+    LOITER,
+    MANUAL,
+    MODE_NAMES,
+    MODE_NUMBERS,
+    NEEDS_POSITION,
+    NEEDS_VELOCITY,
+    NOT_ARMABLE,
+    RTL,
+    SMART_RTL,
+)
 from .nav import Estimate, Navigator, NavLimits
 from .params import ParamTable
 from .streams import GROUP_MESSAGES, STREAM_IDS, STREAMABLE, LinkStreams
@@ -48,19 +64,6 @@ __all__ = ["Autopilot", "MODE_NAMES", "MODE_NUMBERS", "DT_US", "Statustext"]
 
 DT_US = 20_000  # one 50 Hz tick
 _DT = DT_US / 1e6
-
-MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW",
-              7: "SIMPLE", 8: "DOCK", 9: "CIRCLE", 10: "AUTO", 11: "RTL", 12: "SMART_RTL",
-              15: "GUIDED", 16: "INITIALISING"}
-MODE_NUMBERS = {v: k for k, v in MODE_NAMES.items()}
-MANUAL, ACRO, STEERING, HOLD, LOITER, SIMPLE, AUTO, RTL, SMART_RTL, GUIDED, INITIALISING = (
-    0, 1, 3, 4, 5, 7, 10, 11, 12, 15, 16)
-_ENTERABLE = {MANUAL, ACRO, STEERING, HOLD, LOITER, SIMPLE, AUTO, RTL, SMART_RTL, GUIDED}
-_AUTOPILOT_MODES = {AUTO, GUIDED, LOITER, RTL, SMART_RTL, 6, 8, 9}  # base_mode GUIDED_ENABLED
-_MANUAL_INPUT = {MANUAL, ACRO, STEERING, INITIALISING}
-_NEEDS_POSITION = {AUTO, GUIDED, LOITER, RTL, SMART_RTL}
-_NEEDS_VELOCITY = {ACRO, STEERING}
-_NOT_ARMABLE = {RTL, SMART_RTL, INITIALISING}
 
 # MAV_RESULT
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
@@ -81,15 +84,6 @@ _BODY_FRAMES = {8, 9}
 _GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
 # SET_POSITION_TARGET type_mask groups as Rover tests them (contract §2)
 _POS_IGNORE, _VEL_IGNORE, _ACC_IGNORE, _YAW_IGNORE, _RATE_IGNORE = 0x003, 0x018, 0x0C0, 0x400, 0x800
-_TARGET_TYPE_MASK = 0xFDF8  # POSITION_TARGET_GLOBAL_INT echo: position only
-# MAV_SYS_STATUS_SENSOR bits
-_GYRO, _ACCEL, _MAG, _BARO, _GPS = 0x1, 0x2, 0x4, 0x8, 0x20
-_MOTORS, _FENCE, _AHRS, _LOGGING, _BATTERY, _PREARM = (0x8000, 0x100000, 0x200000, 0x1000000,
-                                                       0x2000000, 0x10000000)
-# AUTOPILOT_VERSION: Rover 4.6.0 official; capabilities as GCS_MAVLINK::capabilities() minus FTP
-_FW_VERSION = (4 << 24) | (6 << 16) | (0 << 8) | 255
-_CAPABILITIES = 1 | 2 | 4 | 8 | 64 | 128 | 256 | 8192 | 16384 | 32768
-_UNIX_EPOCH_US = 1_735_689_600_000_000  # 2025-01-01: SYSTEM_TIME is sim time from a fixed date
 _GCS_CHECK_TICKS = 5  # gcs_failsafe_check runs at 10 Hz
 _PARAMS_PER_TICK = 20
 
@@ -156,7 +150,7 @@ class Autopilot:
                                                    wrap_2pi(start_heading_rad)), _DT)
         self.dist = Disturbances(config.disturbances(), seed, _DT)
         self._gps_lag = LagBuffer(5, start_ne[0], start_ne[1])  # 0.1 s GPS latency
-        self._gps_pos = start_ne
+        self.gps_pos = start_ne
         self.nav = Navigator(_DT)
         self.guided = _Guided()
         self.truth = truth
@@ -249,7 +243,7 @@ class Autopilot:
         self.t_us += DT_US
         self.tick += 1
         s = self.plant.state
-        self._gps_pos = self._gps_lag.push(s.n, s.e)
+        self.gps_pos = self._gps_lag.push(s.n, s.e)
         self.est = self._estimate()
         if self.truth is not None:
             hit = self.truth.observe(self.tick, self.t_us, prev, s.n, s.e, s.psi, s.u, s.r,
@@ -324,16 +318,16 @@ class Autopilot:
         """Rover::set_mode(): same mode is a no-op success; refusal prints a warning."""
         if number == self.mode:
             return True
-        if number not in _ENTERABLE or not self._enter(number):
+        if number not in ENTERABLE or not self._enter(number):
             self.send_text(WARNING, "Flight mode change failed")
             return False
-        self.broadcast(self._heartbeat())  # Rover queues a heartbeat after a mode change
+        self.broadcast(telemetry.heartbeat(self))  # Rover queues a heartbeat after a mode change
         return True
 
     def _enter(self, number: int) -> bool:
         """Mode::enter(): position checks only while armed, then the mode's own _enter()."""
         ok_pos = self.position_ready and self._fs_ekf_ok()
-        if self.armed and ((number in _NEEDS_POSITION or number in _NEEDS_VELOCITY)
+        if self.armed and ((number in NEEDS_POSITION or number in NEEDS_VELOCITY)
                            and not ok_pos):
             return False
         if number in (LOITER, RTL, SMART_RTL) and not self.position_ready:
@@ -433,7 +427,7 @@ class Autopilot:
         return int(max(self.params["GUID_TIMEOUT"], 0.1) * 1e6)
 
     def set_destination(self, dest: tuple[float, float], fast: bool = False) -> bool:
-        """Mode::set_desired_location(): refused outside an enabled fence. ``fast``: pass the
+        """Mode::setdesired_location(): refused outside an enabled fence. ``fast``: pass the
         point without stopping (AUTO, another waypoint follows)."""
         if self.params["FENCE_ENABLE"] >= 1 and not self._fence_allows(dest):
             return False
@@ -443,8 +437,8 @@ class Autopilot:
             self.guided.notify = True
         return True
 
-    def _desired_location(self) -> tuple[float, float] | None:
-        """get_desired_location(): what POSITION_TARGET_GLOBAL_INT echoes, if anything."""
+    def desired_location(self) -> tuple[float, float] | None:
+        """getdesired_location(): what POSITION_TARGET_GLOBAL_INT echoes, if anything."""
         m = self.mode
         if m == GUIDED:
             if self.guided.sub == "wp":
@@ -510,7 +504,7 @@ class Autopilot:
         if self.armed:
             return True
         if not force and self.params["ARMING_CHECK"] != 0:
-            problem = self._arming_problem()
+            problem = self.arming_problem()
             if problem:
                 self.send_text(CRITICAL, f"Arm: {problem}")
                 return False
@@ -527,10 +521,10 @@ class Autopilot:
         self.send_text(INFO, "Throttle disarmed")
         return True
 
-    def _arming_problem(self) -> str:
-        if self.mode in _NOT_ARMABLE:
+    def arming_problem(self) -> str:
+        if self.mode in NOT_ARMABLE:
             return "Mode not armable"
-        needs_ekf = self.mode in _NEEDS_POSITION or self.mode in _NEEDS_VELOCITY
+        needs_ekf = self.mode in NEEDS_POSITION or self.mode in NEEDS_VELOCITY
         if needs_ekf and not self.position_ready:
             return "Need Position Estimate"
         if self.params["WP_SPEED"] <= 0:
@@ -655,11 +649,11 @@ class Autopilot:
     def _set_home(self, here: bool, lat: float, lon: float) -> bool:
         """DO_SET_HOME: p1 = 1 or 0/0 = the current position; home moves, the EKF origin not."""
         if here or (lat == 0 and lon == 0):
-            lat, lon = self._ne_latlon(self.est.n, self.est.e)
+            lat, lon = self.ne_latlon(self.est.n, self.est.e)
         elif not _valid_latlon(round(lat * 1e7), round(lon * 1e7)):
             return False
         self.home = GeoOrigin(lat, lon, self.origin.alt)
-        self.broadcast(self._home_position())
+        self.broadcast(telemetry.home_position(self))
         return True
 
     def _cmd_set_mission_current(self, msg, link_id: int, is_int: bool) -> int:
@@ -673,7 +667,7 @@ class Autopilot:
         if self.mode == AUTO:
             self.nav.stop_wp()  # restart the leg from the stopping point
         self.auto.set_current(seq)
-        self.broadcast(self._mission_current())
+        self.broadcast(telemetry.mission_current(self))
 
     def _cmd_request_message(self, msg, link_id: int, is_int: bool) -> int:
         """REQUEST_MESSAGE: FAILED for ids ArduPilot has no mapping for; data queued after
@@ -706,13 +700,13 @@ class Autopilot:
         return ACCEPTED
 
     def _cmd_get_home(self, msg, link_id: int, is_int: bool) -> int:
-        self._after_ack.append(self._home_position())
+        self._after_ack.append(telemetry.home_position(self))
         return ACCEPTED
 
     def _cmd_capabilities(self, msg, link_id: int, is_int: bool) -> int:
         if int(msg.param1) != 1:
             return UNSUPPORTED
-        self._after_ack.append(self._autopilot_version())
+        self._after_ack.append(telemetry.autopilot_version(self))
         return ACCEPTED
 
     def _cmd_set_interval(self, msg, link_id: int, is_int: bool) -> int:
@@ -863,12 +857,13 @@ class Autopilot:
     def _on_param_request_read(self, msg, link_id: int) -> None:
         name = self.params.name_at(msg.param_index) if msg.param_index >= 0 else msg.param_id
         if name is not None and name in self.params:
-            self._reply(link_id, self._param_value(name, self.params.index(name)))
+            self._reply(link_id, telemetry.param_value(self, name, self.params.index(name)))
 
     def _on_param_set(self, msg, link_id: int) -> None:
         name = msg.param_id
         if self.params.set(name, msg.param_value):
-            self.broadcast(self._param_value(name, 65535))  # ArduPilot: index -1, all links
+            # ArduPilot answers a set on every link, with index -1
+            self.broadcast(telemetry.param_value(self, name, 65535))
 
     def _on_timesync(self, msg, link_id: int) -> None:
         if msg.tc1 == 0:
@@ -917,10 +912,10 @@ class Autopilot:
                 i = link.params_pending.popleft()
                 name = self.params.name_at(i)
                 if name is not None:
-                    link.out.append(self._param_value(name, i))
+                    link.out.append(telemetry.param_value(self, name, i))
 
     def _make(self, msg_id: int) -> mav.MAVLink_message | None:
-        maker = _MAKERS.get(msg_id)
+        maker = telemetry.MAKERS.get(msg_id)
         return maker(self) if maker is not None else None
 
     def _estimate(self) -> Estimate:
@@ -936,7 +931,8 @@ class Autopilot:
             self._limits_key = key
         return self._limits_cache
 
-    def _boot_ms(self) -> int:
+    @property
+    def time_boot_ms(self) -> int:
         return (self.uptime_us // 1000) & 0xFFFFFFFF
 
     @property
@@ -944,7 +940,7 @@ class Autopilot:
         """Time since the autopilot last booted (what time_boot_ms / time_usec carry)."""
         return self.t_us - self.boot_us
 
-    def _ne_latlon(self, n: float, e: float) -> tuple[float, float]:
+    def ne_latlon(self, n: float, e: float) -> tuple[float, float]:
         lat, lon = ned_to_latlon(n, e, self.origin.lat, self.origin.lon)
         return float(lat), float(lon)
 
@@ -983,174 +979,6 @@ class Autopilot:
         return all(map(in_circle, fence.inclusion_circles)) and all(
             map(in_poly, fence.inclusion_polygons))
 
-    def _heartbeat(self) -> mav.MAVLink_message:
-        m = self.mode
-        base = 1
-        if m in _MANUAL_INPUT or (self.params["STICK_MIXING"] > 0 and m != INITIALISING):
-            base |= 64
-        if m in _AUTOPILOT_MODES:
-            base |= 8
-        if self.armed and m != INITIALISING:
-            base |= 128
-        if self._fs_triggered:
-            status = 5  # CRITICAL
-        elif m == INITIALISING:
-            status = 2
-        elif m == HOLD:
-            status = 3  # STANDBY
-        else:
-            status = 4  # ACTIVE
-        mav_type = 11 if int(self.params["FRAME_CLASS"]) == 2 else 10
-        return mav.MAVLink_heartbeat_message(mav_type, 3, base, m, status, 3)
-
-    def _sys_status(self) -> mav.MAVLink_message:
-        present = _GYRO | _ACCEL | _MAG | _BARO | _GPS | _MOTORS | _AHRS | _LOGGING | _BATTERY \
-            | _PREARM | _FENCE
-        enabled = present & ~_FENCE
-        if self.params["FENCE_ENABLE"] >= 1:
-            enabled |= _FENCE
-        health = present
-        if not self.position_ready:
-            health &= ~(_GPS | _AHRS)
-        if self._arming_problem():
-            health &= ~_PREARM
-        return mav.MAVLink_sys_status_message(present, enabled, health, 100, 12600, 0, 100,
-                                              0, 0, 0, 0, 0, 0, 0, 0, 0)
-
-    def _global_position_int(self) -> mav.MAVLink_message:
-        est = self.est
-        lat, lon = self._ne_latlon(est.n, est.e)
-        alt_mm = round(self.origin.alt * 1000)
-        return mav.MAVLink_global_position_int_message(
-            self._boot_ms(), round(lat * 1e7), round(lon * 1e7), alt_mm,
-            alt_mm - round(self.home.alt * 1000), _i16(est.vn * 100), _i16(est.ve * 100), 0,
-            round(math.degrees(est.psi) * 100) % 36000)
-
-    def _local_position_ned(self) -> mav.MAVLink_message | None:
-        if not self.position_ready:
-            return None  # no relative position yet: ArduPilot sends nothing
-        est = self.est
-        return mav.MAVLink_local_position_ned_message(self._boot_ms(), est.n, est.e, 0.0,
-                                                      est.vn, est.ve, 0.0)
-
-    def _attitude(self) -> mav.MAVLink_message:
-        return mav.MAVLink_attitude_message(self._boot_ms(), 0.0, 0.0, wrap_pi(self.est.psi),
-                                            0.0, 0.0, self.plant.state.r)
-
-    def _vfr_hud(self) -> mav.MAVLink_message:
-        est = self.est
-        gs = est.speed
-        throttle = min(round(abs(self.nav.u_des) / self.config.plant.u_max_m_s * 100), 100)
-        return mav.MAVLink_vfr_hud_message(gs, gs, round(math.degrees(est.psi)) % 360,
-                                           throttle, self.origin.alt, 0.0)
-
-    def _gps_raw_int(self) -> mav.MAVLink_message:
-        d = self.dist
-        n, e = self._gps_pos[0] + d.gps_en + d.gps_wn, self._gps_pos[1] + d.gps_ee + d.gps_we
-        lat, lon = self._ne_latlon(n, e)
-        vn, ve = self.plant.vn + d.vel_wn, self.plant.ve + d.vel_we
-        speed = math.hypot(vn, ve)
-        cog = round(math.degrees(math.atan2(ve, vn)) * 100) % 36000 if speed > 0.1 else 0
-        ready = self.position_ready
-        sigma = d.cfg.gps_sigma_m if d.cfg is not None else 0.0
-        return mav.MAVLink_gps_raw_int_message(
-            self.uptime_us, 3 if ready else 1, round(lat * 1e7), round(lon * 1e7),
-            round(self.origin.alt * 1000), 121, 200, round(speed * 100), cog,
-            10 if ready else 0, 0, round(max(sigma, 0.3) * 1000), 500, 50, 0, 0)
-
-    def _home_position(self) -> mav.MAVLink_message:
-        hn, he = self.home_ne()
-        return mav.MAVLink_home_position_message(
-            round(self.home.lat * 1e7), round(self.home.lon * 1e7), round(self.home.alt * 1000),
-            hn, he, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.uptime_us)
-
-    def _gps_global_origin(self) -> mav.MAVLink_message:
-        return mav.MAVLink_gps_global_origin_message(
-            round(self.origin.lat * 1e7), round(self.origin.lon * 1e7),
-            round(self.origin.alt * 1000), self.uptime_us)
-
-    def _position_target(self) -> mav.MAVLink_message | None:
-        loc = self._desired_location()
-        if loc is None:
-            return None
-        lat, lon = self._ne_latlon(*loc)
-        return mav.MAVLink_position_target_global_int_message(
-            self._boot_ms(), 0, _TARGET_TYPE_MASK, round(lat * 1e7), round(lon * 1e7),
-            self.origin.alt, 0, 0, 0, 0, 0, 0, 0, 0)
-
-    def _nav_controller_output(self) -> mav.MAVLink_message | None:
-        if self.mode not in _AUTOPILOT_MODES:
-            return None
-        nav = self.nav
-        return mav.MAVLink_nav_controller_output_message(
-            0.0, 0.0, _i16(math.degrees(nav.nav_bearing)), _i16(math.degrees(nav.wp_bearing)),
-            min(round(nav.wp_dist), 65535), 0.0, 0.0, nav.xtrack)
-
-    def _mission_current(self) -> mav.MAVLink_message:
-        count = self.mission.count(MISSION)
-        if count <= 1:
-            state = 1  # NO_MISSION
-        elif self.auto.complete:
-            state = 5  # COMPLETE
-        else:
-            state = 3 if self.mode == AUTO else 2  # ACTIVE / NOT_STARTED
-        return mav.MAVLink_mission_current_message(
-            self.auto.seq if count > 1 else 0, max(count - 1, 0), state,
-            1 if self.mode == AUTO else 2)
-
-    def _servo_output_raw(self) -> mav.MAVLink_message:
-        steer, thr = self._outputs()
-        return mav.MAVLink_servo_output_raw_message(
-            self.uptime_us & 0xFFFFFFFF, 0, 1500 + round(500 * steer), 0,
-            1500 + round(500 * thr),
-            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
-
-    def _rc_channels(self) -> mav.MAVLink_message:
-        return mav.MAVLink_rc_channels_message(self._boot_ms(), 0, *([65535] * 18), 255)
-
-    def _rc_channels_scaled(self) -> mav.MAVLink_message:
-        steer, thr = self._outputs()
-        return mav.MAVLink_rc_channels_scaled_message(
-            self._boot_ms(), 0, round(10000 * steer), -1, round(10000 * thr), -1, -1, -1, -1,
-            -1, 255)
-
-    def _outputs(self) -> tuple[float, float]:
-        """Normalised steering and throttle (-1..1) as the motors library would show them."""
-        if not self.armed:
-            return 0.0, 0.0
-        r_max = math.radians(self.config.plant.r_max_deg_s)
-        steer = max(-1.0, min(1.0, self.nav.r_des / r_max))
-        thr = max(-1.0, min(1.0, self.nav.u_des / self.config.plant.u_max_m_s))
-        return steer, thr
-
-    def _system_time(self) -> mav.MAVLink_message:
-        return mav.MAVLink_system_time_message(_UNIX_EPOCH_US + self.t_us, self._boot_ms())
-
-    def _ekf_status(self) -> mav.MAVLink_message:
-        flags = 0x33F if self.position_ready else 0x1
-        return mav.MAVLink_ekf_status_report_message(flags, 0.01, 0.01, 0.01, 0.01, 0.0, 0.0)
-
-    def _fence_status(self) -> mav.MAVLink_message | None:
-        if self.params["FENCE_ENABLE"] < 1:
-            return None
-        return mav.MAVLink_fence_status_message(0, 0, 0, 0, 0)
-
-    def _extended_sys_state(self) -> mav.MAVLink_message:
-        return mav.MAVLink_extended_sys_state_message(0, 0)
-
-    def _battery_status(self) -> mav.MAVLink_message:
-        return mav.MAVLink_battery_status_message(
-            0, 0, 0, 32767, [12600] + [65535] * 9, 0, -1, -1, 100, 0, 0, [0] * 4, 0, 0)
-
-    def _autopilot_version(self) -> mav.MAVLink_message:
-        return mav.MAVLink_autopilot_version_message(
-            _CAPABILITIES, _FW_VERSION, 0, 0, 0, list(b"usvmock0"), [0] * 8, [0] * 8, 0, 0,
-            self.sysid, [0] * 18)
-
-    def _param_value(self, name: str, index: int) -> mav.MAVLink_message:
-        return mav.MAVLink_param_value_message(name.encode(), self.params[name],
-                                               self.params.type_of(name), len(self.params), index)
-
 
 def _mission_ack(msg, result: int) -> mav.MAVLink_message:
     return mav.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result,
@@ -1159,10 +987,6 @@ def _mission_ack(msg, result: int) -> mav.MAVLink_message:
 
 def _valid_latlon(lat_e7: int, lon_e7: int) -> bool:
     return abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000
-
-
-def _i16(v: float) -> int:
-    return max(-32768, min(32767, round(v)))
 
 
 def _inside(p: tuple[float, float], poly: list[tuple[float, float]]) -> bool:
@@ -1223,28 +1047,4 @@ _COMMANDS: dict[int, Callable[[Autopilot, mav.MAVLink_message, int, bool], int]]
     _CMD["REQUEST_AUTOPILOT_CAPABILITIES"]: Autopilot._cmd_capabilities,
     _CMD["SET_MESSAGE_INTERVAL"]: Autopilot._cmd_set_interval,
     _CMD["GET_MESSAGE_INTERVAL"]: Autopilot._cmd_get_interval,
-}
-
-_MAKERS: dict[int, Callable[[Autopilot], mav.MAVLink_message | None]] = {
-    0: Autopilot._heartbeat,
-    1: Autopilot._sys_status,
-    2: Autopilot._system_time,
-    24: Autopilot._gps_raw_int,
-    30: Autopilot._attitude,
-    32: Autopilot._local_position_ned,
-    33: Autopilot._global_position_int,
-    34: Autopilot._rc_channels_scaled,
-    36: Autopilot._servo_output_raw,
-    42: Autopilot._mission_current,
-    49: Autopilot._gps_global_origin,
-    62: Autopilot._nav_controller_output,
-    65: Autopilot._rc_channels,
-    74: Autopilot._vfr_hud,
-    87: Autopilot._position_target,
-    147: Autopilot._battery_status,
-    148: Autopilot._autopilot_version,
-    162: Autopilot._fence_status,
-    193: Autopilot._ekf_status,
-    242: Autopilot._home_position,
-    245: Autopilot._extended_sys_state,
 }

@@ -1,0 +1,240 @@
+"""What the emulated Rover puts on the wire: one builder per MAVLink message it sends.
+
+Each builder takes the :class:`~usv_guidance.sim.autopilot.Autopilot` and returns a message
+(or None when ArduPilot would send nothing, e.g. LOCAL_POSITION_NED before the EKF has an
+origin). Field contents follow the contract's section 4 and GCS_Common.cpp; timestamps are the
+autopilot's boot clock (sim time since its last boot).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from .dynamics import wrap_pi
+from .mission import MISSION
+from .modes import AUTO, AUTOPILOT_MODES, HOLD, INITIALISING, MANUAL_INPUT
+
+if TYPE_CHECKING:
+    from .autopilot import Autopilot
+
+__all__ = ["MAKERS", "heartbeat", "home_position", "mission_current", "autopilot_version",
+           "param_value"]
+
+_TARGET_TYPE_MASK = 0xFDF8  # POSITION_TARGET_GLOBAL_INT echo: position only
+# MAV_SYS_STATUS_SENSOR bits
+_GYRO, _ACCEL, _MAG, _BARO, _GPS = 0x1, 0x2, 0x4, 0x8, 0x20
+_MOTORS, _FENCE, _AHRS, _LOGGING, _BATTERY, _PREARM = (0x8000, 0x100000, 0x200000, 0x1000000,
+                                                       0x2000000, 0x10000000)
+# AUTOPILOT_VERSION: Rover 4.6.0 official; capabilities as GCS_MAVLINK::capabilities() minus FTP
+_FW_VERSION = (4 << 24) | (6 << 16) | (0 << 8) | 255
+_CAPABILITIES = 1 | 2 | 4 | 8 | 64 | 128 | 256 | 8192 | 16384 | 32768
+_UNIX_EPOCH_US = 1_735_689_600_000_000  # 2025-01-01: SYSTEM_TIME is sim time from a fixed date
+
+
+def heartbeat(ap: Autopilot) -> mav.MAVLink_message:
+    m = ap.mode
+    base = 1
+    if m in MANUAL_INPUT or (ap.params["STICK_MIXING"] > 0 and m != INITIALISING):
+        base |= 64
+    if m in AUTOPILOT_MODES:
+        base |= 8
+    if ap.armed and m != INITIALISING:
+        base |= 128
+    if ap.failsafe_active:
+        status = 5  # CRITICAL
+    elif m == INITIALISING:
+        status = 2
+    elif m == HOLD:
+        status = 3  # STANDBY
+    else:
+        status = 4  # ACTIVE
+    mav_type = 11 if int(ap.params["FRAME_CLASS"]) == 2 else 10
+    return mav.MAVLink_heartbeat_message(mav_type, 3, base, m, status, 3)
+
+
+def sys_status(ap: Autopilot) -> mav.MAVLink_message:
+    present = _GYRO | _ACCEL | _MAG | _BARO | _GPS | _MOTORS | _AHRS | _LOGGING | _BATTERY \
+        | _PREARM | _FENCE
+    enabled = present & ~_FENCE
+    if ap.params["FENCE_ENABLE"] >= 1:
+        enabled |= _FENCE
+    health = present
+    if not ap.position_ready:
+        health &= ~(_GPS | _AHRS)
+    if ap.arming_problem():
+        health &= ~_PREARM
+    return mav.MAVLink_sys_status_message(present, enabled, health, 100, 12600, 0, 100,
+                                          0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def global_position_int(ap: Autopilot) -> mav.MAVLink_message:
+    est = ap.est
+    lat, lon = ap.ne_latlon(est.n, est.e)
+    alt_mm = round(ap.origin.alt * 1000)
+    return mav.MAVLink_global_position_int_message(
+        ap.time_boot_ms, round(lat * 1e7), round(lon * 1e7), alt_mm,
+        alt_mm - round(ap.home.alt * 1000), _i16(est.vn * 100), _i16(est.ve * 100), 0,
+        round(math.degrees(est.psi) * 100) % 36000)
+
+
+def local_position_ned(ap: Autopilot) -> mav.MAVLink_message | None:
+    if not ap.position_ready:
+        return None  # no relative position yet: ArduPilot sends nothing
+    est = ap.est
+    return mav.MAVLink_local_position_ned_message(ap.time_boot_ms, est.n, est.e, 0.0,
+                                                  est.vn, est.ve, 0.0)
+
+
+def attitude(ap: Autopilot) -> mav.MAVLink_message:
+    return mav.MAVLink_attitude_message(ap.time_boot_ms, 0.0, 0.0, wrap_pi(ap.est.psi),
+                                        0.0, 0.0, ap.plant.state.r)
+
+
+def vfr_hud(ap: Autopilot) -> mav.MAVLink_message:
+    est = ap.est
+    gs = est.speed
+    throttle = min(round(abs(ap.nav.u_des) / ap.config.plant.u_max_m_s * 100), 100)
+    return mav.MAVLink_vfr_hud_message(gs, gs, round(math.degrees(est.psi)) % 360,
+                                       throttle, ap.origin.alt, 0.0)
+
+
+def gps_raw_int(ap: Autopilot) -> mav.MAVLink_message:
+    d = ap.dist
+    n, e = ap.gps_pos[0] + d.gps_en + d.gps_wn, ap.gps_pos[1] + d.gps_ee + d.gps_we
+    lat, lon = ap.ne_latlon(n, e)
+    vn, ve = ap.plant.vn + d.vel_wn, ap.plant.ve + d.vel_we
+    speed = math.hypot(vn, ve)
+    cog = round(math.degrees(math.atan2(ve, vn)) * 100) % 36000 if speed > 0.1 else 0
+    ready = ap.position_ready
+    sigma = d.cfg.gps_sigma_m if d.cfg is not None else 0.0
+    return mav.MAVLink_gps_raw_int_message(
+        ap.uptime_us, 3 if ready else 1, round(lat * 1e7), round(lon * 1e7),
+        round(ap.origin.alt * 1000), 121, 200, round(speed * 100), cog,
+        10 if ready else 0, 0, round(max(sigma, 0.3) * 1000), 500, 50, 0, 0)
+
+
+def home_position(ap: Autopilot) -> mav.MAVLink_message:
+    hn, he = ap.home_ne()
+    return mav.MAVLink_home_position_message(
+        round(ap.home.lat * 1e7), round(ap.home.lon * 1e7), round(ap.home.alt * 1000),
+        hn, he, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, ap.uptime_us)
+
+
+def gps_global_origin(ap: Autopilot) -> mav.MAVLink_message:
+    return mav.MAVLink_gps_global_origin_message(
+        round(ap.origin.lat * 1e7), round(ap.origin.lon * 1e7),
+        round(ap.origin.alt * 1000), ap.uptime_us)
+
+
+def position_target(ap: Autopilot) -> mav.MAVLink_message | None:
+    loc = ap.desired_location()
+    if loc is None:
+        return None
+    lat, lon = ap.ne_latlon(*loc)
+    return mav.MAVLink_position_target_global_int_message(
+        ap.time_boot_ms, 0, _TARGET_TYPE_MASK, round(lat * 1e7), round(lon * 1e7),
+        ap.origin.alt, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def nav_controller_output(ap: Autopilot) -> mav.MAVLink_message | None:
+    if ap.mode not in AUTOPILOT_MODES:
+        return None
+    nav = ap.nav
+    return mav.MAVLink_nav_controller_output_message(
+        0.0, 0.0, _i16(math.degrees(nav.nav_bearing)), _i16(math.degrees(nav.wp_bearing)),
+        min(round(nav.wp_dist), 65535), 0.0, 0.0, nav.xtrack)
+
+
+def mission_current(ap: Autopilot) -> mav.MAVLink_message:
+    count = ap.mission.count(MISSION)
+    if count <= 1:
+        state = 1  # NO_MISSION
+    elif ap.auto.complete:
+        state = 5  # COMPLETE
+    else:
+        state = 3 if ap.mode == AUTO else 2  # ACTIVE / NOT_STARTED
+    return mav.MAVLink_mission_current_message(
+        ap.auto.seq if count > 1 else 0, max(count - 1, 0), state,
+        1 if ap.mode == AUTO else 2)
+
+
+def servo_output_raw(ap: Autopilot) -> mav.MAVLink_message:
+    steer, thr = outputs(ap)
+    return mav.MAVLink_servo_output_raw_message(
+        ap.uptime_us & 0xFFFFFFFF, 0, 1500 + round(500 * steer), 0,
+        1500 + round(500 * thr),
+        0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def rc_channels(ap: Autopilot) -> mav.MAVLink_message:
+    return mav.MAVLink_rc_channels_message(ap.time_boot_ms, 0, *([65535] * 18), 255)
+
+
+def rc_channels_scaled(ap: Autopilot) -> mav.MAVLink_message:
+    steer, thr = outputs(ap)
+    return mav.MAVLink_rc_channels_scaled_message(
+        ap.time_boot_ms, 0, round(10000 * steer), -1, round(10000 * thr), -1, -1, -1, -1,
+        -1, 255)
+
+
+def outputs(ap: Autopilot) -> tuple[float, float]:
+    """Normalised steering and throttle (-1..1) as the motors library would show them."""
+    if not ap.armed:
+        return 0.0, 0.0
+    r_max = math.radians(ap.config.plant.r_max_deg_s)
+    steer = max(-1.0, min(1.0, ap.nav.r_des / r_max))
+    thr = max(-1.0, min(1.0, ap.nav.u_des / ap.config.plant.u_max_m_s))
+    return steer, thr
+
+
+def system_time(ap: Autopilot) -> mav.MAVLink_message:
+    return mav.MAVLink_system_time_message(_UNIX_EPOCH_US + ap.t_us, ap.time_boot_ms)
+
+
+def ekf_status(ap: Autopilot) -> mav.MAVLink_message:
+    flags = 0x33F if ap.position_ready else 0x1
+    return mav.MAVLink_ekf_status_report_message(flags, 0.01, 0.01, 0.01, 0.01, 0.0, 0.0)
+
+
+def fence_status(ap: Autopilot) -> mav.MAVLink_message | None:
+    if ap.params["FENCE_ENABLE"] < 1:
+        return None
+    return mav.MAVLink_fence_status_message(0, 0, 0, 0, 0)
+
+
+def extended_sys_state(ap: Autopilot) -> mav.MAVLink_message:
+    return mav.MAVLink_extended_sys_state_message(0, 0)
+
+
+def battery_status(ap: Autopilot) -> mav.MAVLink_message:
+    return mav.MAVLink_battery_status_message(
+        0, 0, 0, 32767, [12600] + [65535] * 9, 0, -1, -1, 100, 0, 0, [0] * 4, 0, 0)
+
+
+def autopilot_version(ap: Autopilot) -> mav.MAVLink_message:
+    return mav.MAVLink_autopilot_version_message(
+        _CAPABILITIES, _FW_VERSION, 0, 0, 0, list(b"usvmock0"), [0] * 8, [0] * 8, 0, 0,
+        ap.sysid, [0] * 18)
+
+
+def param_value(ap: Autopilot, name: str, index: int) -> mav.MAVLink_message:
+    return mav.MAVLink_param_value_message(name.encode(), ap.params[name],
+                                           ap.params.type_of(name), len(ap.params), index)
+
+
+def _i16(v: float) -> int:
+    return max(-32768, min(32767, round(v)))
+
+
+MAKERS: dict[int, Callable[[Autopilot], mav.MAVLink_message | None]] = {
+    0: heartbeat, 1: sys_status, 2: system_time, 24: gps_raw_int, 30: attitude,
+    32: local_position_ned, 33: global_position_int, 34: rc_channels_scaled,
+    36: servo_output_raw, 42: mission_current, 49: gps_global_origin, 62: nav_controller_output,
+    65: rc_channels, 74: vfr_hud, 87: position_target, 147: battery_status,
+    148: autopilot_version, 162: fence_status, 193: ekf_status, 242: home_position,
+    245: extended_sys_state,
+}
