@@ -56,6 +56,7 @@ class VehicleBackend(ABC):
     """What the service needs from the autopilot link (see the module docstring)."""
 
     name = "base"
+    records_tlog = True  # whether the backend can write the run's .tlog
 
     def __init__(self, clock: Clock, tracker: VehicleTracker) -> None:
         self.clock = clock

@@ -79,6 +79,9 @@ def prepare(args: argparse.Namespace, *, mission_path: Path | None, name: str,
         key = load_signing_key(config.service.signing_key_file)
     if args.backend == "mavsdk":
         _check_mavsdk()
+        if key is not None or config.service.signing_required:
+            raise ConfigError(config.source, "service.signing_key_file",
+                              "MAVLink 2 signing needs the pymavlink backend")
     if args.log_dir.exists() and not args.log_dir.is_dir():
         raise ConfigError("<cli>", "--log-dir", f"{args.log_dir} is not a directory")
     return Session(config, endpoint, mission, planner_cfg, args.planner or config.service.planner,
@@ -102,7 +105,8 @@ def open_logs(session: Session) -> tuple[RunPaths, EventLog, TlogWriter | None]:
     paths = new_run_paths(session.log_dir, session.name)
     try:
         events = EventLog.create(paths.events, fsync=cfg.fsync_events)
-        tlog = TlogWriter.create(paths.tlog) if cfg.tlog else None
+        records = backend_class(session.backend).records_tlog
+        tlog = TlogWriter.create(paths.tlog) if cfg.tlog and records else None
     except OSError as exc:
         raise ConfigError("<cli>", "--log-dir", f"cannot write logs: {exc.strerror}") from None
     return paths, events, tlog
