@@ -13,6 +13,10 @@
 ``step`` runs failsafes, the mode, the navigation law, the plant and the telemetry schedule.
 Nothing here reads a clock, a socket or a file (the truth recorder, if given, may write one).
 
+Around it: modes.py (mode numbers), nav.py (the navigation controllers), auto.py (AUTO's
+mission runner), mission.py (mission/fence protocol), streams.py (per-link intervals),
+telemetry.py (message contents), params.py, dynamics.py (the boat), truth.py.
+
 Behaviour follows ../shared/ardupilot-rover-mavlink.md (its sections are cited as "contract
 §n") and usv-dynamics.md section 6. Where the mock simplifies, the docstring of the method
 says so. Deliberate differences from a real SITL, all documented in the README:
@@ -167,7 +171,7 @@ class Autopilot:
         self._fs_start_us = 0
         self._position_ready_us = int(config.autopilot.position_ready_s * 1e6)
         self.est = self._estimate()
-        self.hooks: list[Callable[[Autopilot], None]] = []  # called after every step
+        self.hooks: list[Callable[[Autopilot], None]] = []  # called at the end of every tick
         self._after_ack: list[mav.MAVLink_message] = []  # sent right after a COMMAND_ACK
         self._text_id = 0
         self._reboot_after_ack = False
