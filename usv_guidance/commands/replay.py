@@ -123,7 +123,8 @@ async def replay(session: Session, scenario: Any, *, speedup: float = 0.0,
 
     async def beside(backend: Any, svc: Any) -> None:
         sitl = MockSitl(scenario, session.config.sim, seed=session.seed, speedup=speedup,
-                        endpoints=[f"udpout:127.0.0.1:{port}", *extra_endpoints])
+                        endpoints=[f"udpout:127.0.0.1:{port}", *extra_endpoints],
+                        signing_key=session.signing_key)
         holder["sitl"] = sitl
         if sitl_hook is not None:
             sitl_hook(sitl, svc)
