@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..config import load_config
 from ..errors import ConfigError
+from ..link import load_signing_key
 from ..sim.server import DEFAULT_MASTER, DEFAULT_OUT, MockSitl, offset_port
 
 __all__ = ["register", "main"]
@@ -47,6 +48,11 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="write the ground-truth track (.jsonl or .csv) as it goes")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after S seconds of sim time (default: run until Ctrl-C)")
+    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                   help="MAVLink 2 signing key (32 bytes, 64 hex digits or a passphrase), as "
+                   "if stored: all output signed, links after the first need signed input")
+    p.add_argument("--reboot-at", type=float, action="append", default=[], metavar="T",
+                   help="the autopilot reboots at T s of sim time (repeatable)")
     p.add_argument("--no-wait", action="store_true",
                    help="start the clock at full speed at once instead of at real time until "
                    "the first packet arrives")
@@ -57,6 +63,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def main(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise ConfigError("<cli>", "--duration", f"expected seconds > 0, got {args.duration}")
+    for t in args.reboot_at:
+        if not t >= 0:
+            raise ConfigError("<cli>", "--reboot-at", f"expected seconds >= 0, got {t}")
+    key = load_signing_key(args.signing_key) if args.signing_key is not None else None
     config = load_config(args.config).sim
     if args.preset is not None:
         config = dataclasses.replace(config, preset=args.preset)
@@ -64,7 +74,8 @@ def main(args: argparse.Namespace) -> int:
     outs = args.out if args.out is not None else [offset_port(DEFAULT_OUT, args.instance)]
     sitl = MockSitl(args.scenario, config, seed=args.seed, speedup=args.speedup,
                     endpoints=[master, *outs], instance=args.instance, truth_path=args.truth,
-                    duration_s=args.duration, wait_for_peer=not args.no_wait)
+                    duration_s=args.duration, wait_for_peer=not args.no_wait, signing_key=key,
+                    reboots_s=args.reboot_at)
     print(f"mock SITL: sysid {sitl.sysid}, preset {config.preset}, speedup {args.speedup:g}, "
           f"links {', '.join(str(e) for e in sitl.endpoints)}", flush=True)
     # STATUSTEXTs and link events are worth seeing on the console

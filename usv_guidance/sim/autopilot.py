@@ -30,6 +30,7 @@ says so. Deliberate differences from a real SITL, all documented in the README:
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -65,6 +66,8 @@ from .streams import GROUP_MESSAGES, STREAM_IDS, STREAMABLE, LinkStreams
 from .truth import TruthRecorder
 
 __all__ = ["Autopilot", "MODE_NAMES", "MODE_NUMBERS", "DT_US", "Statustext"]
+
+log = logging.getLogger(__name__)
 
 DT_US = 20_000  # one 50 Hz tick
 _DT = DT_US / 1e6
@@ -310,6 +313,7 @@ class Autopilot:
         self._position_ready_us = self.boot_us + int(
             self.config.autopilot.position_ready_s * 1e6)
         self.boots += 1
+        log.info("autopilot reboot at %.2f s sim time (boot %d)", self.t_us / 1e6, self.boots)
 
     def _booted(self) -> None:
         for link_id, link in self._links.items():
