@@ -142,8 +142,10 @@ def test_mavsdk_discovers_streams_arms_holds_and_offboard_moves():
     try:
         from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
         from mavsdk.asyncio.plugins.action import ActionAsync
+        from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
         from mavsdk.asyncio.plugins.offboard import OffboardAsync
         from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+        from mavsdk.plugins.mission_raw import MissionItem
         from mavsdk.plugins.offboard import PositionNedYaw
         from mavsdk.plugins.telemetry import FlightMode
     except ImportError as exc:
@@ -186,6 +188,21 @@ def test_mavsdk_discovers_streams_arms_holds_and_offboard_moves():
             await asyncio.wait_for(offboard.stop(), 10)
             await asyncio.wait_for(action.hold(), 10)
             assert ap.mode == HOLD
+            # goto_location is DO_REPOSITION (COMMAND_INT) with the change-mode flag
+            lat, lon = ned_to_latlon(20, 30, DEFAULT_ORIGIN.lat, DEFAULT_ORIGIN.lon)
+            await asyncio.wait_for(action.goto_location(float(lat), float(lon), 584.0, 0.0), 10)
+            assert ap.mode == GUIDED
+            assert ap.nav.dest == pytest.approx((20, 30), abs=0.05)
+            # mission_raw round trip (item 0 comes back as home, as from ArduPilot)
+            mission = MissionRawAsync(system)
+            items = [MissionItem(i, 6, 16, int(i == 0), 1, 0, 0, 0, float("nan"),
+                                 *(round(float(v) * 1e7) for v in ned_to_latlon(
+                                     10 * i, 0, DEFAULT_ORIGIN.lat, DEFAULT_ORIGIN.lon)), 0.0, 0)
+                     for i in range(3)]
+            await asyncio.wait_for(mission.upload_mission(items), 15)
+            got = await asyncio.wait_for(mission.download_mission(), 15)
+            assert [(m.x, m.y, m.command) for m in got[1:]] == [
+                (m.x, m.y, m.command) for m in items[1:]]
 
     try:
         asyncio.run(asyncio.wait_for(scenario(), 90))
