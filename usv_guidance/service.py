@@ -592,7 +592,12 @@ class GuidanceService:
         if "position" in changed:
             self._position.set()
         if "reboot" in changed:
-            self._record("autopilot_reboot")
+            self._record("autopilot_reboot", action="stop streaming" if self._flying else "")
+            if self._flying:
+                # It comes back disarmed in its boot mode: the mission is over, and re-arming
+                # is the operator's decision, not ours.
+                self._abort("autopilot rebooted")
+            return
         if "mode" in changed:
             self._mode_changed(state)
 
@@ -613,12 +618,16 @@ class GuidanceService:
         self._paused = "pilot"  # from here on `streaming` is False: no further setpoint
         self._record("mode_change", to=state.mode_name, by="pilot", action="stop streaming")
         if not self.config.resume_on_guided:
-            self._flying = False  # the plan loop ends this mission
-            self._target = None
-            self._position.set()
-            self.report.duration_s = self.clock.now() - self._start_time
-            self.report.outcome = "aborted"
-            self.report.reason = f"pilot switched to {state.mode_name}"
+            self._abort(f"pilot switched to {state.mode_name}")
+
+    def _abort(self, reason: str) -> None:
+        """End the current mission without commanding anything (someone else has the boat)."""
+        self._flying = False  # the plan loop ends this mission
+        self._target = None
+        self._position.set()
+        self.report.duration_s = self.clock.now() - self._start_time
+        self.report.outcome = "aborted"
+        self.report.reason = reason
 
     async def _supervise(self) -> None:
         """Staleness: stop and HOLD past the timeout; resume once fresh (called per tick)."""

@@ -228,3 +228,55 @@ def test_mission_and_fence_uploaded_by_a_gcs_are_flown_around_the_exclusion_zone
     zone = Obstacles(polygons=(np.array(square),))
     clearance = zone.clearance(np.array(r["path"]))
     assert clearance.min() > 0.5, f"the true track entered the fence zone ({clearance.min()})"
+
+
+# ---------------------------------------------------------------------- setpoint variants
+@pytest.mark.parametrize(("frame", "mode"), [("global_int", "position"),
+                                             ("local_ned", "velocity")])
+def test_global_frame_and_velocity_mode_also_fly_the_mission(tmp_path, short_mission, frame,
+                                                             mode) -> None:
+    seen: set[str] = set()
+
+    def hook(sitl, svc):
+        ap = sitl.autopilot
+        handle = ap.handle
+
+        def spy(msg, link):
+            if msg.get_type().startswith("SET_POSITION_TARGET"):
+                seen.add(f"{msg.get_type()}:{msg.type_mask:#06x}")
+            handle(msg, link)
+
+        ap.handle = spy
+
+    session = make_session(tmp_path, short_mission, setpoint_frame=frame, setpoint_mode=mode)
+    r = fly(session, short_mission, sitl_hook=hook)
+    assert r["reached"] and r["collisions"] == 0
+    name = "SET_POSITION_TARGET_GLOBAL_INT" if frame == "global_int" else \
+        "SET_POSITION_TARGET_LOCAL_NED"
+    mask = "0x0cd8" if mode == "position" else "0x0cc3"
+    assert f"{name}:{mask}" in seen
+
+
+def test_autopilot_reboot_mid_mission_stops_safely(tmp_path, short_mission) -> None:
+    """A reboot comes back disarmed in the boot mode: the service must stop streaming (the
+    boat is no longer GUIDED and armed) and never re-arm it by itself."""
+    reboots = []
+
+    def hook(sitl, svc):
+        def reboot(ap):
+            if not reboots and ap.mode_name == "GUIDED" and ap.t_us > 20e6:
+                reboots.append(ap.t_us / 1e6)
+                ap.reboot()
+
+        sitl.autopilot.hooks.append(reboot)
+
+    r = fly(make_session(tmp_path, short_mission), short_mission, sitl_hook=hook)
+    assert reboots
+    records = read_events(r["log"]["events"])
+    reboot = next(e for e in records if e["type"] == "autopilot_reboot")
+    # The reboot shows first as a heartbeat in the boot mode (MANUAL, disarmed) or as the boot
+    # clock going back; either way the mission ends without a command from the service.
+    assert r["service_outcome"] == "aborted"
+    assert r["reason"] in ("autopilot rebooted", "pilot switched to MANUAL")
+    assert not any(e["type"] == "mode_change" and e["by"] == "service" and e["t"] > reboot["t"]
+                   for e in records)
