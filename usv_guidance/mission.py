@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -71,6 +71,24 @@ class Mission:
     obstacles: Obstacles = field(default_factory=Obstacles)
     source: str = "<memory>"
     planner_overrides: dict[str, Any] = field(default_factory=dict)
+    origin: tuple[float, float] | None = None  # lat, lon of the file's frame; None = EKF origin
+
+    def in_frame(self, ekf_origin: tuple[float, float]) -> Mission:
+        """The same mission in the autopilot's local frame (relative to its EKF origin).
+
+        A real SITL or boat has its EKF origin where it got its first fix, not at the file's
+        ``origin``: goals and obstacles are moved by the offset between the two (through
+        lat/lon, ArduPilot's flat-earth model). Without a file origin nothing moves.
+        """
+        if self.origin is None:
+            return self
+        n, e = latlon_to_ned(self.origin[0], self.origin[1], ekf_origin[0], ekf_origin[1])
+        d = np.array([float(n), float(e)])
+        if not np.any(np.abs(d) > 1e-3):
+            return self
+        obs = self.obstacles
+        moved = Obstacles(obs.centers + d, obs.radii, tuple(p + d for p in obs.polygons))
+        return replace(self, goals=self.goals + d, obstacles=moved, origin=ekf_origin)
 
 
 @dataclass(frozen=True)
@@ -110,7 +128,9 @@ def load_mission(path: str | Path) -> Mission:
 
 
 def mission_from_scenario(sc: Scenario) -> Mission:
-    return Mission(sc.name, sc.goals, sc.obstacles, sc.source, dict(sc.planner_overrides))
+    origin = (sc.origin.lat, sc.origin.lon) if sc.origin is not None else None
+    return Mission(sc.name, sc.goals, sc.obstacles, sc.source, dict(sc.planner_overrides),
+                   origin)
 
 
 # ---------------------------------------------------------------------- the protocol

@@ -394,6 +394,8 @@ class GuidanceService:
             self._record("waiting", reason="select GUIDED with a mission loaded")
             await self._wait_for(lambda s: s.guided, 0.0, "")
             mission = await self._download_mission()
+        elif mission.origin is not None:
+            mission = mission.in_frame(await self._origin())
         obstacles = mission.obstacles
         fence = Fence(Obstacles())
         if cfg.use_autopilot_fence:

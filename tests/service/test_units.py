@@ -232,3 +232,15 @@ def test_service_config_rejects_bad_values_naming_the_key(data, key) -> None:
     with pytest.raises(ConfigError) as info:
         from_mapping(ServiceConfig, data, source="c.yaml", key="service")
     assert info.value.key == key and "\n" not in str(info.value)
+
+
+def test_a_mission_file_is_moved_into_the_autopilots_frame() -> None:
+    from usv_guidance.mission import Mission
+
+    m = Mission("m", np.array([[100.0, 0.0]]), Obstacles.from_shapes([((50.0, 0.0), 5.0)]),
+                origin=(LAT0, LON0))
+    ekf = ned_to_latlon(10.0, -20.0, LAT0, LON0)  # the boat booted 10 m N, 20 m W of it
+    moved = m.in_frame((float(ekf[0]), float(ekf[1])))
+    assert moved.goals == pytest.approx(np.array([[90.0, 20.0]]), abs=0.01)
+    assert moved.obstacles.centers == pytest.approx(np.array([[40.0, 20.0]]), abs=0.01)
+    assert Mission("n", m.goals).in_frame((0.0, 0.0)).goals is m.goals  # no origin: as is
