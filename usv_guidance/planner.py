@@ -607,11 +607,23 @@ class ImprovedPlanner(Planner):
         return [self._event("trap_detected", q, t, esc, None)]
 
     def _route(self, q: np.ndarray) -> list[np.ndarray] | None:
-        """The shortest path's vertices from q to the goal (visibility graph), or None."""
+        """The shortest path's vertices from q to the goal (visibility graph), or None.
+
+        Tried first on the obstacles that meet an ellipse with foci q and the goal: a path no
+        longer than its major axis lies inside it, so such a path is the optimum over all
+        obstacles (the graph grows with the square of the obstacle count).
+        """
         from .bench.optimal import shortest_path
 
-        opt = shortest_path(self.obstacles, q, self.goal,
-                            clearance_m=self.config.escape.follow_distance_m, sides=8)
+        c = self.config.escape.follow_distance_m
+        major = 1.2 * float(np.hypot(*(self.goal - q))) + 2.0 * self.config.apf.rho0_m
+        ref, size = self.obstacles.reference_points(), self.obstacles.size()
+        span = (np.linalg.norm(ref - q, axis=-1) + np.linalg.norm(ref - self.goal, axis=-1)
+                - 2.0 * (size + c))
+        near = _subset(self.obstacles, span <= major)
+        opt = shortest_path(near, q, self.goal, clearance_m=c, sides=8)
+        if not opt.feasible or opt.length > major:
+            opt = shortest_path(self.obstacles, q, self.goal, clearance_m=c, sides=8)
         if not opt.feasible or len(opt.path) < 3:
             return None
         return [v.copy() for v in opt.path[1:-1]]
@@ -686,7 +698,11 @@ def _within(obstacles: Obstacles, q: np.ndarray, reach: float) -> Obstacles:
     """The obstacles that come within ``reach`` of q (by bounding circle); the rest cannot
     act on a swarm confined to a disc of radius reach - rho0 around q, nor block its view."""
     ref, size = obstacles.reference_points(), obstacles.size()
-    keep = np.linalg.norm(ref - q, axis=-1) - size <= reach
+    return _subset(obstacles, np.linalg.norm(ref - q, axis=-1) - size <= reach)
+
+
+def _subset(obstacles: Obstacles, keep: np.ndarray) -> Obstacles:
+    """The obstacles where ``keep`` (K,) is True, circles then polygons as before."""
     nc = obstacles.n_circles
     polys = tuple(p for p, k in zip(obstacles.polygons, keep[nc:], strict=True) if k)
     return Obstacles(obstacles.centers[keep[:nc]], obstacles.radii[keep[:nc]], polys)
