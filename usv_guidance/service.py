@@ -450,7 +450,7 @@ class GuidanceService:
         if self.set_guided and not self.backend.state.guided:
             await self._set_mode(RoverMode.GUIDED)
         if self.arm and not self.backend.state.armed:
-            await self.backend.arm()
+            await self._arm()
         await self._wait_for(lambda s: s.guided and s.armed, cfg.ready_timeout_s,
                              "the boat was not GUIDED and armed in time")
         try:
@@ -660,6 +660,20 @@ class GuidanceService:
                 self._paused = None
                 self._own_hold = False
                 self._record("telemetry_fresh", action="GUIDED again, resume")
+
+    async def _arm(self) -> None:
+        """Arm, retrying while the autopilot refuses (a real one waits for its EKF position:
+        "PreArm: Need Position Estimate") until ``connect_timeout_s``."""
+        deadline = self.clock.now() + self.config.connect_timeout_s
+        while True:
+            try:
+                await self.backend.arm()
+                return
+            except CommandRejected as exc:
+                if self.clock.now() >= deadline or exc.result in ("UNSUPPORTED", "DENIED"):
+                    raise
+                self._record("arm_retry", reason=str(exc))
+                await self.clock.sleep(2.0)
 
     async def _set_mode(self, mode: int) -> None:
         self._expected_modes.add(mode)
