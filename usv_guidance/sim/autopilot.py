@@ -576,7 +576,11 @@ class Autopilot:
             result = UNSUPPORTED  # no frame in COMMAND_LONG (try_command_long_as_command_int)
         else:
             handler = _COMMANDS.get(cmd)
-            result = handler(self, msg, link_id, is_int) if handler else UNSUPPORTED
+            try:
+                result = handler(self, msg, link_id, is_int) if handler else UNSUPPORTED
+            except (ValueError, OverflowError):  # NaN/inf where an integer was needed
+                self._after_ack.clear()
+                result = DENIED
         self._reply(link_id, mav.MAVLink_command_ack_message(
             cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
         for follow in self._after_ack:
@@ -683,6 +687,8 @@ class Autopilot:
         msg_id = int(msg.param1)
         if msg_id == 244:  # MESSAGE_INTERVAL for param2's id
             target = int(msg.param2)
+            if not 0 <= target <= 0xFFFF:
+                return FAILED
             self._after_ack.append(mav.MAVLink_message_interval_message(
                 target, self._links[link_id].streams.interval_us(target) or -1))
             return ACCEPTED
@@ -728,6 +734,8 @@ class Autopilot:
 
     def _cmd_get_interval(self, msg, link_id: int, is_int: bool) -> int:
         msg_id = int(msg.param1)
+        if not 0 <= msg_id <= 0xFFFF:
+            return FAILED  # cannot even be answered in MESSAGE_INTERVAL's uint16
         if msg_id not in STREAMABLE:
             self._after_ack.append(mav.MAVLink_message_interval_message(msg_id, 0))
             return FAILED
@@ -759,6 +767,8 @@ class Autopilot:
             return
         mask = msg.type_mask
         pos_used = not mask & _POS_IGNORE
+        if not _finite_used(msg, mask, local):
+            return  # the mock drops NaN/inf where it would use them (Rover's maths would not)
         dest = (self.est.n, self.est.e)
         if pos_used:
             if local:
@@ -821,6 +831,8 @@ class Autopilot:
     def _on_attitude_target(self, msg, link_id: int) -> None:
         """handle_set_attitude_target(): thrust x WP_SPEED, heading from q or body yaw rate."""
         if self.mode != GUIDED or msg.type_mask & 0x40:
+            return
+        if not all(map(math.isfinite, [msg.thrust, msg.body_yaw_rate, *msg.q])):
             return
         speed = min(max(msg.thrust, -1.0), 1.0) * self.params["WP_SPEED"]
         if msg.type_mask & 0x04:
@@ -991,6 +1003,20 @@ class Autopilot:
 def _mission_ack(msg, result: int) -> mav.MAVLink_message:
     return mav.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result,
                                            getattr(msg, "mission_type", 0))
+
+
+def _finite_used(msg, mask: int, local: bool) -> bool:
+    """Every field of a SET_POSITION_TARGET_* that its type_mask says is used is finite."""
+    used: list[float] = []
+    if not mask & _POS_IGNORE and local:
+        used += [msg.x, msg.y]
+    if not mask & _VEL_IGNORE:
+        used += [msg.vx, msg.vy]
+    if not mask & _YAW_IGNORE:
+        used.append(msg.yaw)
+    if not mask & _RATE_IGNORE:
+        used.append(msg.yaw_rate)
+    return all(map(math.isfinite, used))
 
 
 def _valid_latlon(lat_e7: int, lon_e7: int) -> bool:
