@@ -204,10 +204,18 @@ def test_mission_upload_reorders_and_times_out():
     gcs.send(mav.MAVLink_mission_count_message(1, 1, 2, 0))
     assert gcs.take("MISSION_REQUEST_INT")[0].seq == 0
     gcs.send(mav.MAVLink_mission_item_int_message(1, 1, 1, 0, 16, 0, 1, 0, 0, 0, 0, 1, 1, 0, 0))
-    assert gcs.take("MISSION_REQUEST_INT")[0].seq == 0  # out of order: asked again
-    got = gcs.run(9.0)
-    assert [m.seq for m in got if m.get_type() == "MISSION_REQUEST_INT"]  # re-requested
+    assert [a.type for a in gcs.take("MISSION_ACK")] == [13]  # INVALID_SEQUENCE, carries on
+    stranger = Gcs(ap, sysid=77)
+    stranger.send(mav.MAVLink_mission_item_int_message(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, 1, 1,
+                                                       0, 0))
+    assert [a.type for a in stranger.take("MISSION_ACK")] == [14]  # DENIED: not the uploader
+    got = gcs.run(1.1)
+    assert [m.seq for m in got if m.get_type() == "MISSION_REQUEST_INT"] == [0]  # re-requested
+    got = gcs.run(8.0)
     assert [m.type for m in got if m.get_type() == "MISSION_ACK"] == [15]  # cancelled
+    gcs.clear()
+    gcs.send(mav.MAVLink_mission_item_int_message(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, 1, 1, 0, 0))
+    assert [a.type for a in gcs.take("MISSION_ACK")] == [1]  # no upload running: ERROR
 
 
 def test_fence_round_trip_polygon_and_circle():

@@ -5,7 +5,9 @@ Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then an item per MISSION_REQUES
 Timers count sim time, stretched by :attr:`MissionStore.time_scale` (see there).
 MISSION_CLEAR_ALL clears one type (or all, type 255). Like ArduPilot, item 0 of the mission is
 home: whatever was uploaded there, a download returns the current home. A stalled upload is
-re-requested every second and cancelled after 8 s (MissionItemProtocol.cpp ``update()``).
+re-requested every second and cancelled after 8 s (MissionItemProtocol.cpp ``update()``); an
+item out of sequence gets MISSION_ACK INVALID_SEQUENCE and one from another system DENIED, the
+upload carrying on; an item when no upload is running gets MAV_MISSION_ERROR.
 
 Fence items (MAV_MISSION_TYPE_FENCE) are checked as AC_PolyFence_loader does: every vertex of a
 polygon carries the vertex count in param1, circles carry the radius; a broken structure fails
@@ -186,7 +188,11 @@ class MissionStore:
         if up is None or up.mission_type != msg.mission_type:
             return [(link, _ack(peer, DENIED if up else ERROR, msg.mission_type))]
         if msg.seq != len(up.items):
-            return [(link, _request(up))]  # out of order: ask again for the one we need
+            # MissionItemProtocol::handle_mission_item(): a NAK, the upload carries on (the
+            # resend timer asks for the wanted item again)
+            return [(link, _ack(peer, INVALID_SEQUENCE, up.mission_type))]
+        if peer != up.peer:
+            return [(link, _ack(peer, DENIED, up.mission_type))]  # not the uploader
         item = MissionItem.from_msg(msg)
         problem = _check_item(item)
         if problem != ACCEPTED:
