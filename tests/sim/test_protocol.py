@@ -386,6 +386,7 @@ def test_scheduled_reboot_goes_quiet_then_boots_fresh_keeping_stored_state():
     assert upload(gcs, [(0, 16, 0, 0, 0, 0), (3, 16, 0, 0, *e7(30, 0))]) == ACCEPTED
     gcs.send(mav.MAVLink_param_set_message(1, 1, b"WP_SPEED", 3.0, 9))
     gcs.local(POS_ONLY, x=100)
+    assert gcs.long(511, 30, 50_000) == ACCEPTED  # ATTITUDE at 20 Hz until the reboot
     ap.schedule_reboot(10.0)
     gcs.run(10.0)
     before = ap.t_us
@@ -400,6 +401,7 @@ def test_scheduled_reboot_goes_quiet_then_boots_fresh_keeping_stored_state():
     gp = [m for m in got if m.get_type() == "GLOBAL_POSITION_INT"]
     assert gp[0].time_boot_ms < 1000 < ap.t_us / 1000  # the boot clock restarted
     assert ap.t_us - before >= 2_000_000 and ap.boots == 2
+    assert len([m for m in got if m.get_type() == "ATTITUDE"]) == 2  # back to the 1 Hz default
     assert ap.params["WP_SPEED"] == 3.0 and ap.mission.count(0) == 2  # stored state kept
     assert ap.state.n > 5  # the hull kept moving: only the autopilot rebooted
 

@@ -149,6 +149,7 @@ class Autopilot:
         self.boot_us = 0  # sim time of the last boot: wire timestamps count from here
         self.boots = 1
         self._booting_until_us = 0  # silent while a reboot is in progress
+        self._boot_pending = False  # the boot's channel reset has not run yet
         self._reboots_at: list[int] = []
         self.tick = 0
         self.mode = MANUAL  # INITIAL_MODE 0
@@ -260,9 +261,9 @@ class Autopilot:
         if self.booting:
             for link in self._links.values():
                 link.out.clear()  # a booting autopilot sends nothing
-            if self.t_us >= self._booting_until_us:
-                self._booted()
         else:
+            if self._boot_pending:
+                self._booted()
             for link, reply in self.mission.update(self.t_us):
                 self._links[link].out.append(reply)
             self._telemetry()
@@ -309,6 +310,7 @@ class Autopilot:
         self._gcs_seen_us = None
         self._fs_bits = self._fs_triggered = 0
         self._booting_until_us = self.t_us + int(boot_s * 1e6)
+        self._boot_pending = True
         self.boot_us = self._booting_until_us
         self._position_ready_us = self.boot_us + int(
             self.config.autopilot.position_ready_s * 1e6)
@@ -316,6 +318,8 @@ class Autopilot:
         log.info("autopilot reboot at %.2f s sim time (boot %d)", self.t_us / 1e6, self.boots)
 
     def _booted(self) -> None:
+        """The first tick after a boot: fresh channels at their default stream rates."""
+        self._boot_pending = False
         for link_id, link in self._links.items():
             link.out.clear()
             link.params_pending.clear()
