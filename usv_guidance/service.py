@@ -100,7 +100,7 @@ class ServiceConfig:
     stale_timeout_s: float = _f(2.0, 0.1, 60.0, exclusive=True)
     connect_timeout_s: float = _f(30.0, 0.1, 3600.0, exclusive=True)
     command_timeout_s: float = _f(1.0, 0.05, 30.0, exclusive=True)
-    command_retries: int = _i(3, 1, 20)
+    command_retries: int = _i(5, 1, 20)
     ready_timeout_s: float = _f(0.0, 0.0, 86400.0, help="0 = wait for GUIDED+armed forever")
     resume_on_guided: bool = False
     resume_after_stale_hold: bool = True

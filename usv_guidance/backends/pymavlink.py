@@ -116,16 +116,20 @@ class PymavlinkBackend(VehicleBackend):
     async def expect(
         self, match: Callable[[mavlink.MAVLink_message], bool], timeout_s: float
     ) -> mavlink.MAVLink_message | None:
-        """The next autopilot message for which ``match`` is true, or None after timeout_s."""
+        """The next autopilot message for which ``match`` is true, or None after timeout_s.
+
+        The deadline is on the service's clock: against a mock running faster than real time
+        an unanswered command is retried after ``timeout_s`` of *its* time, not of ours.
+        """
         fut: asyncio.Future[mavlink.MAVLink_message] = asyncio.get_running_loop().create_future()
         entry = (match, fut)
         self._waiters.append(entry)
+        deadline = asyncio.ensure_future(self.clock.sleep(timeout_s))
         try:
-            async with asyncio.timeout(timeout_s):
-                return await fut
-        except TimeoutError:
-            return None
+            done, _ = await asyncio.wait({fut, deadline}, return_when=asyncio.FIRST_COMPLETED)
+            return fut.result() if fut in done else None
         finally:
+            deadline.cancel()
             self._waiters.remove(entry)
 
     async def wait_autopilot(self, timeout_s: float) -> VehicleState:
@@ -185,8 +189,13 @@ class PymavlinkBackend(VehicleBackend):
             self._boot_ms(), name.encode("ascii")[:10], float(value)))
 
     # ------------------------------------------------------------------ commands
-    async def command(self, command: int, *params: float, name: str) -> None:
-        """COMMAND_LONG, retried; returns on ACCEPTED, raises CommandRejected otherwise."""
+    async def command(self, command: int, *params: float, name: str,
+                      confirm: Callable[[], bool] | None = None) -> None:
+        """COMMAND_LONG, retried; returns on ACCEPTED, raises CommandRejected otherwise.
+
+        ``confirm()`` tells whether the command has taken effect anyway (its ACK lost on a
+        lossy link: the heartbeat already shows the new mode): checked after each silent try.
+        """
         p = (list(params) + [0.0] * 7)[:7]
         ts, tc = self.target
 
@@ -199,6 +208,8 @@ class PymavlinkBackend(VehicleBackend):
             while ack is not None and ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
                 ack = await self.expect(is_ack, self.command_timeout_s)
             if ack is None:
+                if confirm is not None and confirm():
+                    return
                 continue
             if ack.result == mavlink.MAV_RESULT_ACCEPTED:
                 return
@@ -208,10 +219,11 @@ class PymavlinkBackend(VehicleBackend):
     async def set_mode(self, mode: int) -> None:
         await self.command(mavlink.MAV_CMD_DO_SET_MODE,
                            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode,
-                           name=f"DO_SET_MODE({mode})")
+                           name=f"DO_SET_MODE({mode})", confirm=lambda: self.state.mode == mode)
 
     async def arm(self) -> None:
-        await self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, name="ARM")
+        await self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, name="ARM",
+                           confirm=lambda: self.state.armed)
 
     async def set_speed(self, speed_m_s: float) -> None:
         await self.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, speed_m_s, -1,

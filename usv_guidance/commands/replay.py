@@ -103,17 +103,21 @@ def _free_udp_port() -> int:
 
 async def replay(session: Session, scenario: Any, *, speedup: float = 0.0,
                  max_sim_s: float | None = None, on_record: Any = None,
-                 sitl_hook: Any = None, extra_endpoints: tuple[str, ...] = ()
+                 sitl_hook: Any = None, extra_endpoints: tuple[str, ...] = (),
+                 service_port: int | None = None, mock_endpoint: str | None = None
                  ) -> dict[str, Any]:
     """Fly ``scenario`` on a mock SITL in this event loop; the truth report as a dict.
 
     ``sitl_hook(sitl, service)`` (tests) is called once both exist, from the mock's task;
-    ``extra_endpoints`` are further mock links (a GCS), after the service's.
+    ``extra_endpoints`` are further mock links (a GCS), after the service's. A test that puts a
+    relay (e.g. :class:`usv_guidance.faults.FaultProxy`) between the two gives the service's
+    ``service_port`` and the mock's ``mock_endpoint`` (default: straight to the service).
     """
     from ..endpoint import parse_endpoint
     from ..sim.server import MockSitl
 
-    port = _free_udp_port()
+    port = service_port if service_port is not None else _free_udp_port()
+    to_service = mock_endpoint or f"udpout:127.0.0.1:{port}"
     endpoint = parse_endpoint(f"udpin:127.0.0.1:{port}")
     cruise = session.config.service.cruise_speed_m_s
     legs = np.vstack([scenario.start[None, :], scenario.goals])
@@ -123,7 +127,7 @@ async def replay(session: Session, scenario: Any, *, speedup: float = 0.0,
 
     async def beside(backend: Any, svc: Any) -> None:
         sitl = MockSitl(scenario, session.config.sim, seed=session.seed, speedup=speedup,
-                        endpoints=[f"udpout:127.0.0.1:{port}", *extra_endpoints],
+                        endpoints=[to_service, *extra_endpoints],
                         signing_key=session.signing_key)
         holder["sitl"] = sitl
         if sitl_hook is not None:

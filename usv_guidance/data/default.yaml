@@ -64,6 +64,8 @@ planner:
     revisit_radius_m: 30.0   # a trap this close to an earlier one on the leg is a repeat
     follow_distance_m: 8.0   # boundary-following stand-off, m (tuned on random fields: 1.10 vs 1.13 at 15 m)
     follow_max_steps: 1500   # a boundary follow still running after this many steps has failed
+    route_max_expansions: 400 # visibility route: A* node expansions allowed per route (bounds the tick's time;
+                             # random fields need < 100, so 400 is rarely hit; then boundary following takes over)
   safety:
     enabled: true            # improvement: never command a step whose segment enters an obstacle
     margin_m: 2.0            # keep step segments this far from obstacle boundaries, m
@@ -105,7 +107,7 @@ service:
   stale_timeout_s: 2.0        # no position for this long: stop streaming and command HOLD
   connect_timeout_s: 30.0     # wait this long for the heartbeat, first position and origin
   command_timeout_s: 1.0      # per COMMAND_LONG try (MAVSDK uses 0.5 s x 3)
-  command_retries: 3          # tries per command before CommandRejected(TIMEOUT)
+  command_retries: 5          # tries per command: 5 gets one through 30 % loss each way 97 %
   ready_timeout_s: 0.0        # 0 = wait for GUIDED + armed forever (the operator's choice)
   resume_on_guided: false     # after a pilot's mode change, never take the boat back
   resume_after_stale_hold: true  # our own stale HOLD may be undone once telemetry is fresh
