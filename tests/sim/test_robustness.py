@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from usv_guidance.sim.autopilot import _HANDLERS
 
-from .helpers import Gcs, make
+from .helpers import POS_ONLY, VEL_ONLY, Gcs, guided_armed, make
 
 _INT_RANGES = {"uint8_t": (0, 255), "int8_t": (-128, 127), "uint16_t": (0, 65535),
                "int16_t": (-32768, 32767), "uint32_t": (0, 2**32 - 1),
@@ -104,3 +104,17 @@ def test_many_links_and_peers():
     for g in others:
         g.collect()
         assert g.take("HEARTBEAT")
+
+
+def test_absurd_values_where_they_are_used():
+    """Targets off the globe, NaN speeds and huge offsets are refused, not flown."""
+    ap, gcs = guided_armed()
+    gcs.local(POS_ONLY, x=1e9, y=0)  # 9000 degrees north: off the globe
+    gcs.local(POS_ONLY, x=float("nan"), y=0)
+    gcs.local(VEL_ONLY, vx=float("inf"), vy=0)
+    assert ap.guided.sub == "loiter"
+    gcs.local(POS_ONLY, x=50, y=0)
+    assert gcs.long(178, 1, float("nan")) == 4  # FAILED, speed unchanged
+    assert gcs.long(178, 1, 1e9) == 0  # accepted (ArduPilot has no upper bound)...
+    gcs.run(5)
+    assert 0 < ap.state.u <= 10.0  # ...but the hull tops out at its u_max

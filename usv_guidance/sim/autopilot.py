@@ -439,8 +439,12 @@ class Autopilot:
         return int(max(self.params["GUID_TIMEOUT"], 0.1) * 1e6)
 
     def set_destination(self, dest: tuple[float, float], fast: bool = False) -> bool:
-        """Mode::setdesired_location(): refused outside an enabled fence. ``fast``: pass the
-        point without stopping (AUTO, another waypoint follows)."""
+        """Mode::set_desired_location(): refused outside an enabled fence (or off the globe).
+        ``fast``: pass the point without stopping (AUTO, another waypoint follows)."""
+        lat, lon = self.ne_latlon(*dest)
+        if not (math.isfinite(lat) and math.isfinite(lon)) or not _valid_latlon(
+                round(lat * 1e7), round(lon * 1e7)):
+            return False
         if self.params["FENCE_ENABLE"] >= 1 and not self._fence_allows(dest):
             return False
         self.nav.set_destination(dest, self.est, self._limits(), fast=fast)
@@ -450,7 +454,7 @@ class Autopilot:
         return True
 
     def desired_location(self) -> tuple[float, float] | None:
-        """getdesired_location(): what POSITION_TARGET_GLOBAL_INT echoes, if anything."""
+        """get_desired_location(): what POSITION_TARGET_GLOBAL_INT echoes, if anything."""
         m = self.mode
         if m == GUIDED:
             if self.guided.sub == "wp":
@@ -641,7 +645,7 @@ class Autopilot:
         navigating = (self.mode == GUIDED and self.guided.sub == "wp") or (
             self.mode in (RTL, SMART_RTL) and self.nav.wp_active) or (
             self.mode == AUTO and self.auto.sub in ("wp", "stop"))
-        if not (navigating or force) or speed < 0.05:
+        if not (navigating or force) or not math.isfinite(speed) or speed < 0.05:
             return False
         self._speed_override = speed
         return True
