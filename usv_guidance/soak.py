@@ -17,6 +17,9 @@ import json
 import logging
 import math
 import os
+import socket
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -133,6 +136,48 @@ async def _during(rig: Rig, flight_task: asyncio.Task, actions: list[Action]) ->
         action(rig)
 
 
+def _service(
+    svc_cfg: Any,
+    planner_cfg: Any,
+    sc: Scenario,
+    port: int,
+    *,
+    one_shot: bool,
+    events: EventLog | None,
+    tlog: TlogWriter | None,
+    on_record: Callable[[dict[str, Any]], None],
+    seed: int,
+) -> tuple[PymavlinkBackend, GuidanceService]:
+    """The pymavlink backend on ``udpout:127.0.0.1:port`` and the service, as the commands
+    build them from the config."""
+    backend = PymavlinkBackend(
+        parse_endpoint(f"udpout:127.0.0.1:{port}"),
+        clock=AutopilotClock(),
+        autopilot=(svc_cfg.autopilot_sysid, svc_cfg.autopilot_compid),
+        source=(svc_cfg.source_sysid, svc_cfg.source_compid),
+        tlog=tlog,
+        signing_key=load_signing_key(svc_cfg.signing_key_file)
+        if svc_cfg.signing_key_file
+        else None,
+        signing_required=svc_cfg.signing_required,
+        command_timeout_s=svc_cfg.command_timeout_s,
+        command_retries=svc_cfg.command_retries,
+    )
+    svc = GuidanceService(
+        svc_cfg,
+        planner_cfg,
+        backend,
+        mission=mission_from_scenario(sc),
+        set_guided=True,
+        arm=True,
+        one_shot=one_shot,
+        events=events,
+        on_record=on_record,
+        seed=seed,
+    )
+    return backend, svc
+
+
 async def fly(
     spec: FaultSpec | None = None,
     *,
@@ -173,18 +218,16 @@ async def fly(
             if log_dir is not None:
                 events = stack.enter_context(EventLog.create(log_dir / "run.events.jsonl"))
                 tlog = TlogWriter.create(log_dir / "run.tlog")
-            backend = PymavlinkBackend(
-                parse_endpoint(f"udpout:127.0.0.1:{port}"),
-                clock=AutopilotClock(),
-                autopilot=(svc_cfg.autopilot_sysid, svc_cfg.autopilot_compid),
-                source=(svc_cfg.source_sysid, svc_cfg.source_compid),
+            backend, svc = _service(
+                svc_cfg,
+                planner_cfg,
+                sc,
+                port,
+                one_shot=True,
+                events=events,
                 tlog=tlog,
-                signing_key=load_signing_key(svc_cfg.signing_key_file)
-                if svc_cfg.signing_key_file
-                else None,
-                signing_required=svc_cfg.signing_required,
-                command_timeout_s=svc_cfg.command_timeout_s,
-                command_retries=svc_cfg.command_retries,
+                on_record=records.append,
+                seed=seed,
             )
             setpoint_times: list[float] = []
             send = backend.send_setpoint
@@ -194,17 +237,6 @@ async def fly(
                 send(sp)
 
             backend.send_setpoint = timed_send  # type: ignore[method-assign]
-            svc = GuidanceService(
-                svc_cfg,
-                planner_cfg,
-                backend,
-                mission=mission_from_scenario(sc),
-                set_guided=True,
-                arm=True,
-                events=events,
-                on_record=records.append,
-                seed=seed,
-            )
             with stack:
                 async with backend:
                     task = asyncio.ensure_future(svc.run())
@@ -299,35 +331,41 @@ class _Gcs:
         self.t.send(self.codec.encode(msg))
 
     async def upload(self, items: list[tuple[int, float, float, float]], mission_type: int) -> None:
-        """The mission protocol's upload of (command, param1, n, e) items; waits for the ACK."""
+        """The mission protocol's upload of (command, param1, n, e) items; waits for the ACK.
+        The last message is sent again after a second of silence (the mock may be starting)."""
         while not self.inbox.empty():
             self.inbox.get_nowait()
         m = self.codec.mav
-        async with asyncio.timeout(30):
-            self.send(m.mission_count_encode(*self.target, len(items), mission_type))
+        last = m.mission_count_encode(*self.target, len(items), mission_type)
+        async with asyncio.timeout(60):
             while True:
-                msg = await self.inbox.get()
+                self.send(last)
+                try:
+                    async with asyncio.timeout(1.0):
+                        msg = await self.inbox.get()
+                except TimeoutError:
+                    continue
                 if msg.get_type() == "MISSION_ACK":
-                    return
+                    if msg.mission_type == mission_type and msg.type == 0:  # ACCEPTED
+                        return
+                    continue  # a NAK of a resent item (INVALID_SEQUENCE): the upload goes on
                 command, p1, n, e = items[msg.seq]
                 lat, lon = ned_to_latlon(n, e, *self.origin)
-                self.send(
-                    m.mission_item_int_encode(
-                        *self.target,
-                        msg.seq,
-                        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                        command,
-                        0,
-                        1,
-                        p1,
-                        0,
-                        0,
-                        0,
-                        round(float(lat) * 1e7),
-                        round(float(lon) * 1e7),
-                        0,
-                        mission_type,
-                    )
+                last = m.mission_item_int_encode(
+                    *self.target,
+                    msg.seq,
+                    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                    command,
+                    0,
+                    1,
+                    p1,
+                    0,
+                    0,
+                    0,
+                    round(float(lat) * 1e7),
+                    round(float(lon) * 1e7),
+                    0,
+                    mission_type,
                 )
 
     async def fence(self, obstacles: Obstacles) -> None:
@@ -360,8 +398,14 @@ async def soak(
     seed: int = 0,
     log_dir: Path | None = None,
     on_sample: Callable[[Sample], None] | None = None,
-) -> list[Sample]:
-    """Loop missions for ``sim_s`` of sim time with ``spec`` on the service's link."""
+) -> tuple[list[Sample], RunReport]:
+    """Loop missions for ``sim_s`` of sim time with ``spec`` on the service's link.
+
+    The mock runs as its own process (``usv-guidance sim``), as it would beside a real
+    service, so the samples (RSS, fds, tasks, threads) are the service's alone; the mock's
+    truth file gives the collisions. A GCS link uploads each next leg once the service says
+    it is waiting for one, and selects GUIDED.
+    """
     sc = scenario(LOOP)
     cfg = load_config()
     svc_cfg = replace(cfg.service, **{**DETOUR_SERVICE, "command_retries": 8})
@@ -369,65 +413,52 @@ async def soak(
     up = FaultModel(spec, seed=2 * seed)
     down = FaultModel(replace(spec, reboots=()), seed=2 * seed + 1)
     counts = {"records": 0, "missions": 0}
-    completed = asyncio.Event()
+    waiting = asyncio.Event()
 
     def on_record(rec: dict[str, Any]) -> None:
         counts["records"] += 1
         if rec["type"] == "mission_complete":
             counts["missions"] += 1
-            completed.set()
+        if rec["type"] == "waiting":
+            waiting.set()
 
     samples: list[Sample] = []
     wall0 = time.monotonic()
     with contextlib.ExitStack() as stack:
-        sitl = stack.enter_context(
-            MockSitl(
-                sc,
-                cfg.sim,
-                seed=seed,
-                speedup=speedup,
-                endpoints=["udpin:127.0.0.1:0", "udpin:127.0.0.1:0"],
-            )
-        )
+        tmp = Path(stack.enter_context(tempfile.TemporaryDirectory()))
+        mock = stack.enter_context(_MockProcess(tmp, speedup, seed))
         events = tlog = None
         if log_dir is not None:
             paths = new_run_paths(log_dir, "soak")
             events = stack.enter_context(EventLog.create(paths.events))
             tlog = TlogWriter.create(paths.tlog)
         proxy = FaultProxy(
-            ("127.0.0.1", 0), ("127.0.0.1", sitl.addresses[0][1]), up, down, time_scale=speedup
+            ("127.0.0.1", 0), ("127.0.0.1", mock.ports[0]), up, down, time_scale=speedup
         )
         await proxy.start()
         stack.callback(proxy.close)
-        gcs_link = await open_transport(f"udpout:127.0.0.1:{sitl.addresses[1][1]}")
+        gcs_link = await open_transport(f"udpout:127.0.0.1:{mock.ports[1]}")
         stack.callback(gcs_link.close)
         origin = sc.origin or DEFAULT_ORIGIN
-        gcs = _Gcs(gcs_link, (sitl.sysid, 1), (origin.lat, origin.lon))
-        backend = PymavlinkBackend(
-            parse_endpoint(f"udpout:127.0.0.1:{proxy.listen_address[1]}"),
-            clock=AutopilotClock(),
-            autopilot=(svc_cfg.autopilot_sysid, svc_cfg.autopilot_compid),
-            source=(svc_cfg.source_sysid, svc_cfg.source_compid),
-            tlog=tlog,
-            command_timeout_s=svc_cfg.command_timeout_s,
-            command_retries=svc_cfg.command_retries,
-        )
-        svc = GuidanceService(
+        gcs = _Gcs(gcs_link, (cfg.sim.sysid, 1), (origin.lat, origin.lon))
+        backend, svc = _service(
             svc_cfg,
             planner_cfg,
-            backend,
-            mission=mission_from_scenario(sc),
-            set_guided=True,
-            arm=True,
+            sc,
+            proxy.listen_address[1],
             one_shot=False,
             events=events,
+            tlog=tlog,
             on_record=on_record,
             seed=seed,
         )
 
+        def sim_now() -> float:
+            return backend.state.time_boot_s or 0.0
+
         def sample() -> Sample:
             s = Sample(
-                sitl.t_s,
+                sim_now(),
                 time.monotonic() - wall0,
                 _rss_mb(),
                 _fds(),
@@ -436,41 +467,121 @@ async def soak(
                 counts["missions"],
                 svc.report.setpoints_sent,
                 counts["records"],
-                len(sitl.truth.collisions),
+                mock.collisions(),
             )
             samples.append(s)
             if on_sample is not None:
                 on_sample(s)
             return s
 
-        async def operator() -> None:
-            await gcs.fence(sc.obstacles)  # before the service's first fence download
-            leg = 0
-            next_sample = 0.0
-            while sitl.t_s < sim_s:
-                if completed.is_set():
-                    completed.clear()
-                    leg += 1
-                    await gcs.upload_and_guide(LOOP_ENDS[leg % 2])
-                if sitl.t_s >= next_sample:
-                    sample()
-                    next_sample += sample_s
-                with contextlib.suppress(TimeoutError):
-                    async with asyncio.timeout(0.05):
-                        await completed.wait()
-            sample()
-            svc.request_stop("soak over")
-
         async with backend, asyncio.TaskGroup() as tg:
             helpers = [
                 tg.create_task(gcs.receive(), name="soak.gcs-rx"),
                 tg.create_task(gcs.heartbeats(), name="soak.gcs-heartbeat"),
-                tg.create_task(operator(), name="soak.operator"),
+                tg.create_task(
+                    _operate(gcs, sc, svc, waiting, sim_now, sample, sim_s, sample_s),
+                    name="soak.operator",
+                ),
             ]
-            await tg.create_task(svc.run(), name="soak.service")
+            report = await tg.create_task(svc.run(), name="soak.service")
             for task in helpers:  # they only end by cancellation
                 task.cancel()
-    return samples
+    return samples, report
+
+
+async def _operate(
+    gcs: _Gcs,
+    sc: Scenario,
+    svc: GuidanceService,
+    waiting: asyncio.Event,
+    sim_now: Callable[[], float],
+    sample: Callable[[], Sample],
+    sim_s: float,
+    sample_s: float,
+) -> None:
+    """The operator: fence once, then the next leg whenever the service waits for one;
+    samples every ``sample_s``; stops the service at ``sim_s``."""
+    await gcs.fence(sc.obstacles)  # before the service's first fence download
+    leg = 0
+    next_sample = 0.0
+    while sim_now() < sim_s:
+        if waiting.is_set():  # the service finished a leg and waits for the next
+            waiting.clear()
+            leg += 1
+            await gcs.upload_and_guide(LOOP_ENDS[leg % 2])
+        if sim_now() >= next_sample:
+            sample()
+            next_sample += sample_s
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(0.05):
+                await waiting.wait()
+    sample()
+    svc.request_stop("soak over")
+
+
+class _MockProcess:
+    """``usv-guidance sim`` for the soak's scenario in a child process, on two UDP ports."""
+
+    def __init__(self, tmp: Path, speedup: float, seed: int) -> None:
+        self.scenario = tmp / "loop.yaml"
+        self.scenario.write_text(json.dumps(LOOP))  # JSON is YAML
+        self.truth = tmp / "truth.jsonl"
+        self.ports = (_free_udp_port(), _free_udp_port())
+        self.argv = [
+            sys.executable,
+            "-m",
+            "usv_guidance.cli",
+            "sim",
+            str(self.scenario),
+            "--master",
+            f"udpin:127.0.0.1:{self.ports[0]}",
+            "--out",
+            f"udpin:127.0.0.1:{self.ports[1]}",
+            "--speedup",
+            f"{speedup:g}",
+            "--seed",
+            str(seed),
+            "--truth",
+            str(self.truth),
+        ]
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def __enter__(self) -> _MockProcess:
+        self.proc = subprocess.Popen(
+            self.argv,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        assert self.proc is not None
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
+
+    def collisions(self) -> int:
+        """Hull contacts so far: runs of truth samples flagged ``collision`` (the file is
+        written as it goes)."""
+        if not self.truth.exists():
+            return 0
+        contacts, prev = 0, False
+        with open(self.truth, encoding="utf-8") as f:
+            for line in f:
+                hit = '"collision": true' in line
+                contacts += hit and not prev
+                prev = hit
+        return contacts
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 # ------------------------------------------------------------------------------ command line
@@ -541,7 +652,7 @@ def main(argv: list[str] | None = None) -> int:
         )
 
     with tempfile.TemporaryDirectory() as tmp:
-        samples = asyncio.run(
+        samples, report = asyncio.run(
             soak(
                 args.sim_hours * 3600.0,
                 spec=spec,
@@ -553,6 +664,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         )
         logs = {p.name.split(".", 1)[1]: p.stat().st_size for p in Path(tmp).iterdir()}
+    log.info("service: %s (%s)", report.outcome, report.reason)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         doc = {

@@ -24,7 +24,8 @@ def _fds() -> int:
 
 
 async def _soak_and_leftovers() -> tuple[list[Sample], int]:
-    samples = await soak(420.0, spec=SOAK_FAULTS, speedup=20.0, sample_s=60.0)
+    samples, report = await soak(420.0, spec=SOAK_FAULTS, speedup=20.0, sample_s=60.0)
+    assert report.outcome == "stopped", report.reason  # by the soak's end, not by a failure
     await asyncio.sleep(0)  # let cancelled callbacks run
     return samples, len(asyncio.all_tasks()) - 1  # minus this one
 
@@ -38,7 +39,9 @@ def test_short_soak_keeps_resources_flat() -> None:
     steady = [s for s in samples if s.sim_s >= 60.0]  # connected and flying
     assert len(steady) >= 5
     assert len({s.fds for s in steady}) == 1, [s.fds for s in steady]
-    assert len({s.tasks for s in steady}) == 1, [s.tasks for s in steady]
+    # a command in flight adds a task or two for its deadline; the count must not creep up
+    tasks = [s.tasks for s in steady]
+    assert max(tasks) - min(tasks) <= 2 and tasks[-1] <= min(tasks) + 1, tasks
     assert len({s.threads for s in steady}) == 1
     assert steady[-1].rss_mb - steady[0].rss_mb < 10.0, [s.rss_mb for s in steady]
     # afterwards: every socket, file and thread of the run is gone
