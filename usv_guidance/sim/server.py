@@ -136,8 +136,16 @@ class MockSitl:
         clearance_m) and ``truth.collisions`` (list of Collision: t_s, n_m, e_m, obstacle,
         depth_m). Every collision is also sent as STATUSTEXT "Collision: hull hit obstacle K".
     ``statustexts`` : every STATUSTEXT sent (t_us, severity, text).
-    ``t_s`` : sim time. ``autopilot`` : the emulated Rover (inspect only, from the sim thread's
-        point of view it is live state).
+    ``t_s`` : sim time; ``wall_s`` : wall time spent since the first peer packet (so
+        ``t_s / wall_s`` is the real-time factor). ``autopilot`` : the emulated Rover (live
+        state: inspect, or add ``autopilot.hooks`` callables run at the end of every tick in
+        the sim's thread). ``error`` : what ended the thread abnormally, else None;
+        ``handle_errors`` : inbound messages whose handling raised (logged and skipped).
+
+    Timing notes: the mission protocol's resend/cancel timers (1 s / 8 s of sim time in
+    ArduPilot) are stretched by the speedup (1000x at speedup 0) so a client's wall-clock
+    latency does not cancel its uploads; everything else (the 3 s GUIDED timeout, the GCS
+    failsafe) counts plain sim time, as in a real SITL run at that speedup.
     """
 
     def __init__(self, scenario: Scenario | str | Path | None = None,
