@@ -6,8 +6,10 @@ Pure: no I/O, no event loop except inside :class:`AutopilotClock` sleeps.
   the autopilot (HEARTBEAT, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE, VFR_HUD,
   GPS_GLOBAL_ORIGIN, HOME_POSITION, SYSTEM_TIME, STATUSTEXT...) and says what changed:
   ``"heartbeat"``, ``"mode"``, ``"armed"``, ``"position"`` (a new local position),
-  ``"origin"``, ``"reboot"`` (the boot clock went backwards: the autopilot restarted, so its
-  origin, mode and position are forgotten). ``tracker.state`` is the latest
+  ``"origin"``, ``"time"`` (an in-order boot time), ``"reboot"`` (the boot clock went back
+  in several consecutive messages: the autopilot restarted, so its origin, mode and position are
+  forgotten). A single message far behind is a late packet and is dropped, as is any message
+  older than the latest boot time. ``tracker.state`` is the latest
   :class:`VehicleState`, a frozen snapshot safe to hand to other tasks.
 * Local positions are [north, east] metres relative to the autopilot's **EKF origin**, as in
   LOCAL_POSITION_NED. When the autopilot sends only GLOBAL_POSITION_INT, positions are derived
@@ -112,8 +114,10 @@ class VehicleState:
         return math.inf if t is None else max(0.0, now - t)
 
 
-# A boot clock that goes back by more than this is a reboot, not reordering.
+# A boot clock that goes back by more than this, in this many consecutive messages, is a reboot
+# (fewer are packets delivered late by a reordering link).
 _REBOOT_JUMP_S = 2.0
+_REBOOT_VOTES = 3
 
 
 class VehicleTracker:
@@ -123,6 +127,7 @@ class VehicleTracker:
         self.state = VehicleState()
         self._last_global: tuple[float, float, float] | None = None  # boot_s, lat, lon
         self._provisional_origin = False
+        self._back = 0  # consecutive timestamps far behind the latest (reboot votes)
         self._handlers = {
             "HEARTBEAT": self._heartbeat,
             "GLOBAL_POSITION_INT": self._global,
@@ -137,10 +142,21 @@ class VehicleTracker:
         boot_ms = getattr(msg, "time_boot_ms", None)
         if boot_ms is not None:
             boot_s = boot_ms / 1000.0
-            if boot_s + _REBOOT_JUMP_S < self.state.time_boot_s:
+            last = self.state.time_boot_s
+            if boot_s + _REBOOT_JUMP_S < last:
+                # Far back: a reboot, or one packet delivered late. Only a run of them is a
+                # reboot; a late packet is dropped (it would move the boat back in time).
+                self._back += 1
+                if self._back < _REBOOT_VOTES:
+                    return frozenset()
                 self._reset()
                 changed.add("reboot")
-            self.state = replace(self.state, time_boot_s=max(boot_s, self.state.time_boot_s))
+            elif boot_s < last:
+                self._back = 0
+                return frozenset()  # out of order: older than what we already know
+            self._back = 0
+            self.state = replace(self.state, time_boot_s=boot_s)
+            changed.add("time")
         handler = self._handlers.get(msg.get_type())
         if handler is not None:
             changed |= handler(msg, now)
@@ -299,9 +315,10 @@ class AutopilotClock:
     def now(self) -> float:
         return self._base + (self._monotonic() - self._base_wall)
 
-    def advance(self, boot_s: float) -> None:
-        if self._last_boot is not None and boot_s + _REBOOT_JUMP_S < self._last_boot:
-            self._offset = self.now() - boot_s  # rebooted: continue from where we are
+    def advance(self, boot_s: float, *, rebooted: bool = False) -> None:
+        """Feed an in-order boot time (the tracker decides what is in order and a reboot)."""
+        if rebooted:
+            self._offset = self.now() - boot_s  # continue from where we are
         self._last_boot = boot_s
         current = self.now()
         target = boot_s + self._offset

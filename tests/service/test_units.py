@@ -71,8 +71,18 @@ def test_tracker_sees_a_reboot_when_the_boot_clock_goes_back() -> None:
     tr = VehicleTracker()
     tr.update(hb(RoverMode.GUIDED, armed=True), 0.0)
     tr.update(local(600_000, 1.0, 1.0), 0.0)
-    changed = tr.update(local(1_000, 0.0, 0.0), 1.0)
+    assert tr.update(local(1_000, 0.0, 0.0), 1.0) == set()  # one late packet: dropped
+    tr.update(local(1_100, 0.0, 0.0), 1.1)
+    changed = tr.update(local(1_200, 0.0, 0.0), 1.2)
     assert "reboot" in changed and tr.state.mode is None and not tr.state.armed
+
+
+def test_tracker_drops_packets_that_arrive_out_of_order() -> None:
+    tr = VehicleTracker()
+    tr.update(local(10_000, 5.0, 5.0), 0.0)
+    assert tr.update(local(9_900, 4.0, 4.0), 0.1) == set()
+    assert tr.state.position_ned == pytest.approx([5.0, 5.0])
+    assert tr.update(local(10_000, 5.5, 5.0), 0.2) >= {"position", "time"}  # same tick: fine
 
 
 # ---------------------------------------------------------------------- clocks
@@ -95,7 +105,7 @@ def test_autopilot_clock_follows_boot_time_and_never_lags_the_wall() -> None:
     assert clock.now() == pytest.approx(153.0)
     clock.advance(151.0)  # older than now: ignored, monotonic
     assert clock.now() == pytest.approx(153.0)
-    clock.advance(0.5)  # reboot: continues from where it was
+    clock.advance(0.5, rebooted=True)  # continues from where it was
     clock.advance(2.5)
     assert clock.now() == pytest.approx(155.0)
 

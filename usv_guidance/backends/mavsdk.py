@@ -152,10 +152,9 @@ class MavsdkBackend(VehicleBackend):
                 self.filtered += 1
                 continue
             self.received += 1
-            boot_ms = getattr(msg, "time_boot_ms", None)
-            if boot_ms is not None and isinstance(self.clock, AutopilotClock):
-                self.clock.advance(boot_ms / 1000.0)
             changed = self.tracker.update(msg, self.clock.now())
+            if "time" in changed and isinstance(self.clock, AutopilotClock):
+                self.clock.advance(self.tracker.state.time_boot_s, rebooted="reboot" in changed)
             for match, fut in list(self._waiters):
                 if not fut.done() and match(msg):
                     fut.set_result(msg)

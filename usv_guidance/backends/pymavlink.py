@@ -103,10 +103,9 @@ class PymavlinkBackend(VehicleBackend):
         """Handle one decoded message of the autopilot (public for in-process tests)."""
         if self.tlog is not None:
             self.tlog.write(bytes(msg.get_msgbuf()))
-        boot_ms = getattr(msg, "time_boot_ms", None)
-        if boot_ms is not None and isinstance(self.clock, AutopilotClock):
-            self.clock.advance(boot_ms / 1000.0)
         changed = self.tracker.update(msg, self.clock.now())
+        if "time" in changed and isinstance(self.clock, AutopilotClock):
+            self.clock.advance(self.tracker.state.time_boot_s, rebooted="reboot" in changed)
         if self._waiters:
             for match, fut in list(self._waiters):
                 if not fut.done() and match(msg):
