@@ -14,6 +14,10 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev]'
+	# MAVProxy is an independent test client of the mock SITL. Installed lean: its declared
+	# GUI dependencies (vtk, opencv, ...) weigh 1.4 GB and are not needed on a console.
+	$(PY) -m pip install -q pyserial defusedxml pynmeagps
+	$(PY) -m pip install -q --no-deps mavproxy
 	touch $(STAMP)
 
 run: $(STAMP)
