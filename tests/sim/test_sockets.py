@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -299,3 +300,16 @@ def test_cli_rejects_bad_input(tmp_path):
          "--duration", "1"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "unknown connection string" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_sitl_start_script_runs_the_mock(tmp_path):
+    script = Path(__file__).resolve().parents[2] / "sitl" / "start.sh"
+    sc = tmp_path / "s.yaml"
+    sc.write_text("name: t\nstart: [0, 0]\ngoal: [50, 0]\n")
+    proc = subprocess.run(  # instance 37: ports 6130, 14920, 14921, away from the usual ones
+        ["bash", str(script), "mock", str(sc), "-I", "37", "-S", "0", "--", "--duration", "2",
+         "--no-wait", "--master", "tcpin:127.0.0.1:6130"],  # loopback only, in tests
+        capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "sysid 38" in proc.stdout and "tcpin:127.0.0.1:6130" in proc.stdout
+    assert "udpout:127.0.0.1:14920" in proc.stdout and "udpout:127.0.0.1:14921" in proc.stdout
