@@ -34,6 +34,7 @@ from .obstacles import Obstacles
 from .potential import ApfParams, PointField, field_at
 from .pso import INFEASIBLE, PsoParams, minimize, seed_swarm, virtual_target_cost
 from .trap import enclosure_score, free_sector, is_trapped
+from .visibility import VisibilityGraph
 
 __all__ = [
     "PLANNERS",
@@ -85,6 +86,7 @@ class EscapeParams:
     revisit_radius_m: float = field(default=30.0, metadata={"min": 0.0})
     follow_distance_m: float = field(default=8.0, metadata={"min": 0.0, "min_exclusive": True})
     follow_max_steps: int = field(default=1500, metadata={"min": 1})
+    route_max_expansions: int = field(default=400, metadata={"min": 1})
 
 
 @dataclass(frozen=True)
@@ -265,6 +267,7 @@ class Planner:
         self._traps: list[np.ndarray] = []  # trap positions on this leg
         self._last_q: np.ndarray = self.goal
         self._last_t = 0.0
+        self._graph: VisibilityGraph | None = None  # built on the first visibility route
 
     # ------------------------------------------------------------------ public
     def set_goal(self, goal: Any) -> None:
@@ -285,6 +288,7 @@ class Planner:
         """
         self.obstacles = obstacles
         self._point_field = PointField(obstacles)
+        self._graph = None
         if self._escape is not None and self._escape.route is not None:
             self._pending += self._end_escape(self._last_q, self._last_t, "failed")
 
@@ -609,21 +613,14 @@ class ImprovedPlanner(Planner):
     def _route(self, q: np.ndarray) -> list[np.ndarray] | None:
         """The shortest path's vertices from q to the goal (visibility graph), or None.
 
-        Tried first on the obstacles that meet an ellipse with foci q and the goal: a path no
-        longer than its major axis lies inside it, so such a path is the optimum over all
-        obstacles (the graph grows with the square of the obstacle count).
+        The graph of the current obstacle set is built on the first route and kept (its edge
+        verdicts are cached across routes); each route is a bounded A* query
+        (``escape.route_max_expansions``), see :mod:`usv_guidance.visibility`.
         """
-        from .bench.optimal import shortest_path
-
-        c = self.config.escape.follow_distance_m
-        major = 1.2 * float(np.hypot(*(self.goal - q))) + 2.0 * self.config.apf.rho0_m
-        ref, size = self.obstacles.reference_points(), self.obstacles.size()
-        span = (np.linalg.norm(ref - q, axis=-1) + np.linalg.norm(ref - self.goal, axis=-1)
-                - 2.0 * (size + c))
-        near = _subset(self.obstacles, span <= major)
-        opt = shortest_path(near, q, self.goal, clearance_m=c, sides=8)
-        if not opt.feasible or opt.length > major:
-            opt = shortest_path(self.obstacles, q, self.goal, clearance_m=c, sides=8)
+        esc = self.config.escape
+        if self._graph is None:
+            self._graph = VisibilityGraph(self.obstacles, esc.follow_distance_m, sides=8)
+        opt = self._graph.shortest_path(q, self.goal, max_expansions=esc.route_max_expansions)
         if not opt.feasible or len(opt.path) < 3:
             return None
         return [v.copy() for v in opt.path[1:-1]]

@@ -1,0 +1,421 @@
+"""The shortest collision-free path, by a reduced visibility graph searched lazily with A*.
+
+Every obstacle is grown by the clearance ``c`` and replaced by a circumscribed polygon:
+
+* a circle of radius r by a regular ``sides``-gon whose edges are tangent to the circle of
+  radius r + c (vertices at (r + c) / cos(pi / sides));
+* a simple polygon by its offset outline: the offset edges at distance c, joined at every convex
+  vertex by a circumscribed polyline around the vertex's c-disc (one node per at most
+  2 pi / ``sides`` of turn); reflex vertices get no node, since no shortest path bends there.
+
+The nodes are those outline vertices that keep clearance c from every obstacle (plus start and
+goal). An edge u -> v exists when it is tangent at both ends (each end's two outline neighbours
+lie on one side of the line: the classic reduced visibility graph) and its whole segment keeps
+clearance >= c from the *true* obstacles. Because the true obstacles are checked, not the
+polygons, the length lies between the exact optimum around the c-grown obstacles and the optimum
+around their circumscribed polygons: for a single circle detour, between the tangent-arc closed
+form at r + c and at (r + c) / cos(pi / sides). Edges from the start or the goal need only the
+clearance that end point itself has, so a goal closer than c to an obstacle stays reachable.
+
+Search (what makes a query cheap enough for a control tick):
+
+* **A\\*** with the straight-line distance to the goal as heuristic (consistent for Euclidean
+  edge weights, so the first time the goal is popped its distance is optimal, the same length
+  Dijkstra over the whole graph gives). Edges are *lazy*: a node's edges are tested only when
+  the node is expanded, so the O(N^2) all-pairs test of a full graph never runs.
+* **Ellipse bound.** A path of length <= L from s to g lies inside the ellipse with foci s, g
+  and major axis L. A search with bound L uses only the nodes inside that ellipse and tests
+  edges only against the obstacles that come within c of it; an edge with both ends inside the
+  (convex) ellipse lies inside it, so only those obstacles can block it, and its verdict holds
+  for the whole obstacle set. If the path found is no longer than L it is the global optimum;
+  otherwise (or when none is found) L doubles, until the ellipse holds every node.
+* **Edge cache.** Node-to-node verdicts depend on the obstacles only, so a
+  :class:`VisibilityGraph` built once per obstacle set keeps them across queries; a new query
+  tests only the edges of its start and goal and of nodes it expands for the first time.
+* **Vectorised clearance test.** One expansion tests all its candidate edges at once: circles
+  exactly by centre-to-segment distance (E x C), polygons first screened by their bounding
+  circles and then the surviving (edge, polygon) pairs by segment-to-edge distance.
+
+Pure numpy + heapq.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .obstacles import Obstacles, _point_segment_dist, _segment_segment_dist
+
+__all__ = ["OptimalPath", "VisibilityGraph", "shortest_path", "inflated_outlines"]
+
+# Nodes are pushed this much (relative and absolute) beyond the tangent radius so that the edges
+# between neighbouring nodes pass the clearance check despite rounding (~1e-10 m at 1 km).
+_PUSH = 1e-9
+_TOL = 1e-8
+# The clearance is at least this, so that a segment through an obstacle (clearance <= 0) always
+# fails the check, even when the requested clearance is zero.
+_MIN_CLEARANCE = 1e-6
+_GROW = 2.0  # ellipse major-axis growth factor between search rounds
+
+
+@dataclass(frozen=True)
+class OptimalPath:
+    """The optimum: length (m, +inf when no path exists) and its vertices (K, 2).
+
+    nodes: graph nodes including start and goal; edges: edges tested by the search.
+    """
+
+    length: float
+    path: np.ndarray
+    nodes: int
+    edges: int
+
+    @property
+    def feasible(self) -> bool:
+        return math.isfinite(self.length)
+
+
+class VisibilityGraph:
+    """The reduced visibility graph of one obstacle set at one clearance, queried many times.
+
+    Not thread-safe (the edge cache grows during queries). Build once per obstacle set.
+    """
+
+    def __init__(self, obstacles: Obstacles, clearance_m: float = 0.0, sides: int = 32) -> None:
+        self.obstacles = obstacles
+        self.clearance = max(float(clearance_m), _MIN_CLEARANCE)
+        c = self.clearance
+        self.nodes, prev, nxt = _outline_nodes(obstacles, c, sides)
+        # Each node's outline neighbours, relative, and the product of their lengths (the
+        # tangency test's scale).
+        self._pv, self._nv = prev - self.nodes, nxt - self.nodes
+        self._pn = np.linalg.norm(self._pv, axis=1) * np.linalg.norm(self._nv, axis=1)
+        # Whether each node keeps clearance c from every obstacle: 0 not yet known, 1 yes,
+        # -1 no. Tested when a search first brings the node into its ellipse.
+        self._valid = np.zeros(len(self.nodes), dtype=np.int8)
+        self._ref = obstacles.reference_points()
+        self._size = obstacles.size()
+        self._nc = obstacles.n_circles
+        # Per expanded node: which other nodes were tested, and the verdicts.
+        self._tested: dict[int, np.ndarray] = {}
+        self._ok: dict[int, np.ndarray] = {}
+
+    # ------------------------------------------------------------------ queries
+    def shortest_path(self, start: Any, goal: Any, *,
+                      max_expansions: int | None = None) -> OptimalPath:
+        """Shortest path from ``start`` (2,) to ``goal`` (2,).
+
+        ``max_expansions`` bounds the node expansions over all rounds (a bounded-time query
+        for a control loop); when the bound is hit the result is infeasible (+inf).
+        """
+        s = np.asarray(start, dtype=float).reshape(2)
+        g = np.asarray(goal, dtype=float).reshape(2)
+        n = len(self.nodes)
+        d_s = np.linalg.norm(self.nodes - s, axis=1)
+        d_g = np.linalg.norm(self.nodes - g, axis=1)
+        span = np.linalg.norm(self._ref - s, axis=1) + np.linalg.norm(self._ref - g, axis=1) - (
+            2.0 * (self._size + self.clearance))
+        end_clear = (self.obstacles.clearance(np.vstack([s, g])) if len(self.obstacles)
+                     else np.full(2, np.inf))
+        straight = float(np.hypot(*(g - s)))
+        bound = max(straight * 1.2, straight + 2.0 * self.clearance, 1.0)
+        widest = max(float(d_s.max() + d_g.max()) if n else 0.0,
+                     float(span.max()) if len(span) else 0.0, straight) * (1.0 + 1e-9)
+        budget = [math.inf if max_expansions is None else int(max_expansions)]
+        tested = 0
+        while True:
+            near = span <= bound
+            sub = _Blockers(self, near)
+            active = d_s + d_g <= bound
+            unknown = np.flatnonzero(active & (self._valid == 0))
+            if len(unknown):
+                self._valid[unknown] = np.where(sub.points_clear(self.nodes[unknown]), 1, -1)
+            active &= self._valid > 0
+            # The last round holds every node: any path counts, however long.
+            last = bound >= widest
+            length, order, k = self._astar(s, g, active, sub, end_clear, budget,
+                                           math.inf if last else bound)
+            tested += k
+            if math.isfinite(length) and length <= bound:
+                break
+            if budget[0] <= 0:
+                length, order = math.inf, []
+                break
+            if last:
+                break  # every node and obstacle was in play: the answer stands
+            bound = min(bound * _GROW, widest)
+        pts = np.vstack([s, g, self.nodes])
+        path = pts[order] if order else np.zeros((0, 2))
+        return OptimalPath(length if order else math.inf, path, n + 2, tested)
+
+    # ------------------------------------------------------------------ search
+    def _astar(self, s: np.ndarray, g: np.ndarray, active: np.ndarray, sub: _Blockers,
+               end_clear: np.ndarray, budget: list[float], bound: float
+               ) -> tuple[float, list[int], int]:
+        """A* from s (index 0) to g (index 1) over the active nodes (index 2 + i).
+
+        Only paths no longer than ``bound`` matter (a longer result makes the caller grow the
+        ellipse), so an edge u -> v with g(u) + |uv| + |vg| > bound is never tested.
+        """
+        nodes = self.nodes
+        act = np.flatnonzero(active)
+        h_act = np.linalg.norm(nodes[act] - g, axis=1)
+        limit = bound * (1.0 + 1e-12)
+        tested = 0
+        # Goal and start edges need only that end's own clearance.
+        need_s = min(self.clearance, float(end_clear[0]))
+        need_g = min(self.clearance, float(end_clear[1]))
+        dist: dict[int, float] = {0: 0.0}
+        back: dict[int, int] = {}
+        done: set[int] = set()
+        heap = [(float(np.hypot(*(g - s))), 0.0, 0)]
+        while heap:
+            _, d, u = heapq.heappop(heap)
+            if u in done:
+                continue
+            if u == 1:
+                order = [1]
+                while order[-1] != 0:
+                    order.append(back[order[-1]])
+                return d, order[::-1], tested
+            if budget[0] <= 0:
+                return math.inf, [], tested
+            budget[0] -= 1
+            done.add(u)
+            pu = s if u == 0 else nodes[u - 2]
+            rel = nodes[act] - pu
+            w = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+            keep = d + w + h_act <= limit
+            cand, w, rel = act[keep], w[keep], rel[keep]
+            cand_ok, k = self._edges(u, pu, cand, rel, sub, need_s)
+            tested += k
+            # The direct edge to the goal (tangent at u when u is an outline node).
+            to_g = g - pu
+            if u == 0 or self._tangent(np.array([u - 2]), to_g[None])[0]:
+                tested += 1
+                need = min(need_g, need_s) if u == 0 else need_g
+                if sub.free(pu[None], g[None], need)[0]:
+                    nd = d + float(np.hypot(*to_g))
+                    if nd < dist.get(1, math.inf):
+                        dist[1], back[1] = nd, u
+                        heapq.heappush(heap, (nd, nd, 1))
+            for v, wv, hv in zip((cand[cand_ok] + 2).tolist(), w[cand_ok].tolist(),
+                                 h_act[keep][cand_ok].tolist(), strict=True):
+                if v in done:
+                    continue
+                nd = d + wv
+                if nd < dist.get(v, math.inf):
+                    dist[v], back[v] = nd, u
+                    heapq.heappush(heap, (nd + hv, nd, v))
+        return math.inf, [], tested
+
+    def _edges(self, u: int, pu: np.ndarray, cand: np.ndarray, rel: np.ndarray,
+               sub: _Blockers, need_s: float) -> tuple[np.ndarray, int]:
+        """Which edges u -> cand exist (rel = nodes[cand] - pu): (verdicts, newly tested).
+
+        Tangent at both ends (the start has no outline), then free of the obstacles; the
+        node-to-node verdicts are cached, the start's are not (it moves every query).
+        """
+        tan = self._tangent(cand, -rel)
+        if u == 0:
+            ok = tan.copy()
+            ok[tan] = sub.free(np.broadcast_to(pu, (int(tan.sum()), 2)), self.nodes[cand[tan]],
+                               need_s)
+            return ok, int(tan.sum())
+        i = u - 2
+        tan &= self._tangent(np.full(len(cand), i), rel) & (cand != i)
+        tested = self._tested.get(i)
+        if tested is None:
+            tested = self._tested[i] = np.zeros(len(self.nodes), dtype=bool)
+            self._ok[i] = np.zeros(len(self.nodes), dtype=bool)
+        ok_all = self._ok[i]
+        new = cand[tan & ~tested[cand]]
+        if len(new):
+            ok_all[new] = sub.free(np.broadcast_to(pu, (len(new), 2)), self.nodes[new],
+                                   self.clearance)
+            tested[new] = True
+        return tan & ok_all[cand], len(new)
+
+    def _tangent(self, idx: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """Whether the line from node idx along d (E, 2) leaves both outline neighbours of the
+        node on one side (or on it): sin(d, prev) * sin(d, next) >= -1e-12."""
+        pv, nv = self._pv[idx], self._nv[idx]
+        c1 = d[:, 0] * pv[:, 1] - d[:, 1] * pv[:, 0]
+        c2 = d[:, 0] * nv[:, 1] - d[:, 1] * nv[:, 0]
+        return c1 * c2 >= -1e-12 * np.einsum("ij,ij->i", d, d) * self._pn[idx]
+
+
+class _Blockers:
+    """The obstacles that may block edges inside one search ellipse, for a vectorised test."""
+
+    def __init__(self, graph: VisibilityGraph, near: np.ndarray) -> None:
+        obs = graph.obstacles
+        nc = graph._nc
+        self.clearance = graph.clearance
+        ci = np.flatnonzero(near[:nc])
+        self.centers, self.radii = obs.centers[ci], obs.radii[ci]
+        pi = np.flatnonzero(near[nc:])
+        self.p_ref, self.p_size = graph._ref[nc + pi], graph._size[nc + pi]
+        self.p_a, self.p_b = obs._a[pi], obs._b[pi]
+
+    def points_clear(self, p: np.ndarray) -> np.ndarray:
+        """(P,) whether each point (P, 2) keeps the graph's clearance from the obstacles."""
+        lim = self.clearance - _TOL
+        ok = np.ones(len(p), dtype=bool)
+        if len(self.radii):
+            d = np.linalg.norm(p[:, None, :] - self.centers, axis=-1) - self.radii
+            ok &= (d >= lim).all(axis=1)
+        if len(self.p_size):
+            d = np.linalg.norm(p[:, None, :] - self.p_ref, axis=-1) - self.p_size
+            e, k = np.nonzero((d < lim) & ok[:, None])
+            if len(e):
+                bad = np.zeros(len(p), dtype=bool)
+                bad[e[_signed_distance(p[e], self.p_a[k], self.p_b[k]) < lim]] = True
+                ok &= ~bad
+        return ok
+
+    def free(self, a: np.ndarray, b: np.ndarray, need: float) -> np.ndarray:
+        """(E,) whether each segment a -> b (E, 2) keeps clearance >= need from the obstacles.
+
+        Nodes keep clearance c, so only a start or goal can lie inside an obstacle; its edges
+        then need only its own (negative) clearance, as in the one-shot graph.
+        """
+        ok = np.ones(len(a), dtype=bool)
+        if not len(a):
+            return ok
+        lim = need - _TOL
+        if len(self.radii):
+            ok &= (_segment_point_dist(a, b, self.centers) - self.radii >= lim).all(axis=1)
+        if len(self.p_size):
+            d = _segment_point_dist(a, b, self.p_ref) - self.p_size
+            e, k = np.nonzero((d < lim) & ok[:, None])  # pairs the bounding circle cannot clear
+            if len(e):
+                sd = _segment_segment_dist(a[e, None, :], b[e, None, :], self.p_a[k],
+                                           self.p_b[k]).min(axis=1)
+                bad = np.zeros(len(a), dtype=bool)
+                bad[e[sd < lim]] = True
+                ok &= ~bad
+        return ok
+
+
+def shortest_path(
+    obstacles: Obstacles,
+    start: Any,
+    goal: Any,
+    *,
+    clearance_m: float = 0.0,
+    sides: int = 32,
+    max_expansions: int | None = None,
+) -> OptimalPath:
+    """Shortest path from ``start`` (2,) to ``goal`` (2,) keeping ``clearance_m`` from obstacles.
+
+    A one-off query; build a :class:`VisibilityGraph` to query one obstacle set repeatedly.
+    """
+    graph = VisibilityGraph(obstacles, clearance_m, sides)
+    return graph.shortest_path(start, goal, max_expansions=max_expansions)
+
+
+def inflated_outlines(
+    obstacles: Obstacles, clearance_m: float, sides: int = 32
+) -> list[np.ndarray]:
+    """The circumscribed outline of every grown obstacle, (M, 2) counter-clockwise each.
+
+    For a polygon the outline is the arc nodes in order; its straight runs between convex
+    vertices are the offset edges. Used by cross-checks and plots.
+    """
+    c = max(float(clearance_m), _MIN_CLEARANCE)
+    out = []
+    for k in range(obstacles.n_circles):
+        out.append(_circle_nodes(obstacles.centers[k], obstacles.radii[k], c, sides))
+    for poly in obstacles.polygons:
+        out.append(_polygon_nodes(poly, c, sides)[0])
+    return out
+
+
+# ---------------------------------------------------------------------- nodes
+def _outline_nodes(
+    obstacles: Obstacles, c: float, sides: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, 2) nodes and, per node, a point on the outline just before and just after it."""
+    rings = _circle_nodes(obstacles.centers, obstacles.radii, c, sides)  # (C, sides, 2)
+    nodes = [rings.reshape(-1, 2)]
+    prev = [np.roll(rings, 1, axis=1).reshape(-1, 2)]
+    nxt = [np.roll(rings, -1, axis=1).reshape(-1, 2)]
+    for poly in obstacles.polygons:
+        arc, before, after = _polygon_nodes(poly, c, sides)
+        nodes.append(arc)
+        prev.append(before)
+        nxt.append(after)
+    return np.vstack(nodes), np.vstack(prev), np.vstack(nxt)
+
+
+def _circle_nodes(center: np.ndarray, radius: Any, c: float, sides: int) -> np.ndarray:
+    """Vertices of the regular ``sides``-gon circumscribing the circle of radius r + c.
+
+    center (..., 2), radius (...,) -> (..., sides, 2).
+    """
+    ang = (np.arange(sides) + 0.5) * (2 * np.pi / sides)
+    rad = (np.asarray(radius, dtype=float) + c) / math.cos(math.pi / sides) * (1 + _PUSH) + _PUSH
+    unit = np.column_stack([np.cos(ang), np.sin(ang)])
+    return np.asarray(center, dtype=float)[..., None, :] + rad[..., None, None] * unit
+
+
+def _polygon_nodes(poly: np.ndarray, c: float, sides: int) -> tuple[np.ndarray, ...]:
+    """Arc nodes at each convex vertex, with the outline neighbours of each node."""
+    p = np.asarray(poly, dtype=float)
+    area2 = np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
+    if area2 < 0:
+        p = p[::-1]  # counter-clockwise, so the outward normal of edge e is (e_y, -e_x)
+    e_in = p - np.roll(p, 1, axis=0)
+    e_out = np.roll(p, -1, axis=0) - p
+    u_in = e_in / np.maximum(np.linalg.norm(e_in, axis=1, keepdims=True), 1e-300)
+    u_out = e_out / np.maximum(np.linalg.norm(e_out, axis=1, keepdims=True), 1e-300)
+    convex = u_in[:, 0] * u_out[:, 1] - u_in[:, 1] * u_out[:, 0] > 1e-12
+    nodes, before, after = [], [], []
+    step_max = 2 * np.pi / sides
+    for v in np.flatnonzero(convex):  # build-time only
+        t1 = math.atan2(-u_in[v, 0], u_in[v, 1])  # outward normal of the incoming edge
+        t2 = math.atan2(-u_out[v, 0], u_out[v, 1])
+        beta = (t2 - t1) % (2 * np.pi)
+        k = max(1, math.ceil(beta / step_max)) if c > 1e-3 else 1
+        ang = t1 + (np.arange(k) + 0.5) * (beta / k)
+        rad = c / math.cos(beta / (2 * k)) * (1 + _PUSH) + _PUSH
+        arc = p[v] + rad * np.column_stack([np.cos(ang), np.sin(ang)])
+        nodes.append(arc)
+        before.append(np.vstack([arc[0] - u_in[v], arc[:-1]]))
+        after.append(np.vstack([arc[1:], arc[-1] + u_out[v]]))
+    if not nodes:
+        empty = np.zeros((0, 2))
+        return empty, empty, empty
+    return np.vstack(nodes), np.vstack(before), np.vstack(after)
+
+
+def _signed_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(P,) signed distance of point p[i] (P, 2) to the polygon with edges a[i] -> b[i] (P, M, 2).
+
+    Pairwise (one polygon per point), negative inside by the even-odd rule.
+    """
+    d = _point_segment_dist(p[:, None, :], a, b).min(axis=1)
+    px, py = p[:, None, 0], p[:, None, 1]
+    ay, by = a[..., 1], b[..., 1]
+    straddle = (ay > py) != (by > py)
+    denom = np.where(by != ay, by - ay, 1.0)
+    xcross = a[..., 0] + (py - ay) * (b[..., 0] - a[..., 0]) / denom
+    inside = (straddle & (px < xcross)).sum(axis=1) % 2 == 1
+    return np.where(inside, -d, d)
+
+
+def _segment_point_dist(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(E, K) distance from each segment a[e] -> b[e] (E, 2) to each point p[k] (K, 2)."""
+    ab = b - a
+    len2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-24)[:, None]
+    ax, ay = a[:, :1], a[:, 1:]
+    bx, by = ab[:, :1], ab[:, 1:]
+    t = np.clip(((p[:, 0] - ax) * bx + (p[:, 1] - ay) * by) / len2, 0.0, 1.0)
+    dx = ax + t * bx - p[:, 0]
+    dy = ay + t * by - p[:, 1]
+    return np.sqrt(dx * dx + dy * dy)
