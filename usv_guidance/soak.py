@@ -188,13 +188,16 @@ async def fly(
     sim: dict[str, Any] | None = None,
     actions: list[Action] | None = None,
     models: tuple[FaultModel, FaultModel] | None = None,
+    mock: dict[str, Any] | None = None,
     log_dir: Path | None = None,
     wall_timeout_s: float = 60.0,
 ) -> Flight:
     """Fly ``data`` (default :data:`DETOUR`) with ``spec`` on both directions of the link.
 
     ``service``/``sim`` override config keys; ``actions`` run at given sim times; ``models``
-    replaces the two fault models (service->autopilot, autopilot->service) outright.
+    replaces the two fault models (service->autopilot, autopilot->service) outright; ``mock``
+    passes keywords to :class:`MockSitl` (``signing_key``, ``reboots_s``). The spec's
+    ``reboots`` are handed to the mock too.
     """
     sc = scenario(data)
     cfg = load_config()
@@ -202,13 +205,25 @@ async def fly(
     sim_cfg = replace(cfg.sim, **(sim or {}))
     planner_cfg = replace_nested(cfg.planner, sc.planner_overrides, source=sc.source, key="planner")
     spec = spec or FaultSpec()
+    if spec.reboots:
+        mock = {**(mock or {}), "reboots_s": tuple(spec.reboots)}
     up = FaultModel(spec, seed=2 * seed) if models is None else models[0]  # service -> autopilot
     down = (  # autopilot -> service
         FaultModel(replace(spec, reboots=()), seed=2 * seed + 1) if models is None else models[1]
     )
     records: list[dict[str, Any]] = []
-    with MockSitl(sc, sim_cfg, seed=seed, speedup=speedup, endpoints=["udpin:127.0.0.1:0"]) as sitl:
-        sim_port = sitl.addresses[0][1]
+    # on link 0 the mock, like ArduPilot, accepts unsigned packets even with signing on (its
+    # "secure channel"): put the service on link 1 when the mock signs
+    links = 2 if mock and mock.get("signing_key") else 1
+    with MockSitl(
+        sc,
+        sim_cfg,
+        seed=seed,
+        speedup=speedup,
+        endpoints=["udpin:127.0.0.1:0"] * links,
+        **(mock or {}),
+    ) as sitl:
+        sim_port = sitl.addresses[-1][1]
         async with FaultProxy(
             ("127.0.0.1", 0), ("127.0.0.1", sim_port), up, down, time_scale=speedup
         ) as proxy:

@@ -90,3 +90,18 @@ def test_burst_outage_stops_streaming_then_resumes() -> None:
     # no setpoint went out while the telemetry was stale, and streaming resumed after
     assert not [t for t in f.setpoint_times if t_stale <= t < t_fresh]
     assert [t for t in f.setpoint_times if t >= t_fresh]
+
+
+def test_autopilot_reboot_stops_safely() -> None:
+    """The autopilot reboots mid-mission: 2 s of silence, then a fresh boot (disarmed,
+    MANUAL, time_boot_ms from 0). The service sees the reboot, stops streaming for good and
+    commands nothing (re-arming is the operator's call); the boat stops, without a collision."""
+    at = 30.0
+    f = _fly(FaultSpec(reboots=(at,)), wall_timeout_s=60)
+    assert f.report.outcome != "reached"
+    assert f.of_type("autopilot_reboot"), f.types()
+    assert f.collisions == []
+    reboot_t = f.of_type("autopilot_reboot")[0]["t"]
+    assert not [t for t in f.setpoint_times if t >= reboot_t]
+    last = f.track[-1]
+    assert not last.armed and abs(last.u_m_s) < 0.3  # stopped, disarmed

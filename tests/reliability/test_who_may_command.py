@@ -135,3 +135,25 @@ def test_signing_required_refuses_an_unsigned_autopilot(tmp_path: Path) -> None:
     kinds = {m.get_type() for m in _decode_all(up.packets)}
     assert kinds <= {"HEARTBEAT", "STATUSTEXT"}, kinds  # no command, no setpoint
     assert f.setpoint_times == []
+
+
+def test_with_signing_required_spoofs_of_the_autopilot_are_refused(tmp_path: Path) -> None:
+    """Both ends keyed (the mock as after SETUP_SIGNING), signing required: forgeries that
+    claim the autopilot's own ids (1/1), unsigned or signed with another key, are dropped and
+    counted; the mission is flown as if they were not there."""
+    key_file = tmp_path / "signing.key"
+    key_file.write_bytes(KEY)
+    sent = [0]
+    spoofers = [MavlinkCodec(1, 1), MavlinkCodec(1, 1, signing_key=bytes(32 * [7]))]
+    actions = [(t, _inject([p for c in spoofers for p in _forgeries(c)], sent)) for t in (15, 25)]
+    f = asyncio.run(
+        fly(
+            data=SHORT,
+            actions=actions,
+            mock={"signing_key": KEY},
+            service={**DETOUR_SERVICE, "signing_key_file": str(key_file), "signing_required": True},
+        )
+    )
+    _assert_unmoved_by_forgeries(f)
+    assert f.counters["signed_ok"] > 100  # the autopilot's own, verified
+    assert f.counters["dropped_unsigned"] >= sent[0] == 2 * 2 * 8
