@@ -679,8 +679,9 @@ class GuidanceService:
         self._expected_modes.add(mode)
         try:
             await self.backend.set_mode(mode)
-        except CommandRejected:
-            self._expected_modes.discard(mode)
+        except CommandRejected as exc:
+            if exc.result != "TIMEOUT":  # refused: it will not happen. Unanswered: it may,
+                self._expected_modes.discard(mode)  # and then it is ours, not a pilot's
             raise
         if self.backend.state.mode == mode:
             self._expected_modes.discard(mode)  # the heartbeat already showed it

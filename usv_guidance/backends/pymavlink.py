@@ -39,6 +39,10 @@ _STREAMS = (mavlink.MAV_DATA_STREAM_POSITION, mavlink.MAV_DATA_STREAM_EXTRA1,
             mavlink.MAV_DATA_STREAM_EXTRA3)
 
 
+# The least wall time a command waits for its ACK, whatever the service clock says.
+_MIN_WALL_WAIT_S = 0.05
+
+
 def _result_name(code: int) -> str:
     entry = mavlink.enums["MAV_RESULT"].get(code)
     return entry.name.removeprefix("MAV_RESULT_") if entry is not None else str(code)
@@ -123,13 +127,23 @@ class PymavlinkBackend(VehicleBackend):
         fut: asyncio.Future[mavlink.MAVLink_message] = asyncio.get_running_loop().create_future()
         entry = (match, fut)
         self._waiters.append(entry)
-        deadline = asyncio.ensure_future(self.clock.sleep(timeout_s))
+        deadline = asyncio.ensure_future(self._deadline(timeout_s))
         try:
             done, _ = await asyncio.wait({fut, deadline}, return_when=asyncio.FIRST_COMPLETED)
             return fut.result() if fut in done else None
         finally:
             deadline.cancel()
             self._waiters.remove(entry)
+
+    async def _deadline(self, timeout_s: float) -> None:
+        """``timeout_s`` on the service clock, and never less than a round trip of wall time
+        (a mock in another process at --speedup 0 covers a second of its time in ~2 ms)."""
+        floor = asyncio.ensure_future(asyncio.sleep(min(timeout_s, _MIN_WALL_WAIT_S)))
+        try:
+            await self.clock.sleep(timeout_s)
+            await floor
+        finally:
+            floor.cancel()
 
     async def wait_autopilot(self, timeout_s: float) -> VehicleState:
         if "heartbeat" not in self.state.heard:
