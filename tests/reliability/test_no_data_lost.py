@@ -9,6 +9,7 @@ Then: log names are per run, never reused, and never overwrite an existing file.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -118,3 +119,136 @@ def test_logs_never_overwrite(tmp_path: Path) -> None:
     odd = new_run_paths(tmp_path, "../../etc/passwd")
     assert odd.events.parent == tmp_path and odd.tlog.parent == tmp_path
     assert os.sep not in odd.events.name
+
+
+# ------------------------------------------------------------------------------ the commands
+def _free_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _cli(*argv: str, **kw: object) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "usv_guidance.cli", *argv],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+def _wait_for_line(log_dir: Path, kind: str, timeout_s: float = 60.0) -> Path:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for p in log_dir.glob("*.events.jsonl"):
+            if any(r["type"] == kind for r in read_events(p)):
+                return p
+        time.sleep(0.1)
+    raise AssertionError(f"no {kind!r} event within {timeout_s} s in {list(log_dir.iterdir())}")
+
+
+def _tlog_tail(path: Path) -> int:
+    """Bytes after the last complete record (0: nothing torn)."""
+    used = sum(8 + len(pkt) for _, pkt in read_tlog(path))
+    return path.stat().st_size - used
+
+
+def _mission_in_flight(tmp_path: Path, log_dir: Path) -> tuple[subprocess.Popen, subprocess.Popen]:
+    from usv_guidance.soak import SHORT
+
+    mission = tmp_path / "short.yaml"
+    mission.write_text(json.dumps(SHORT))  # JSON is YAML
+    port = _free_port()
+    mock = _cli(
+        "sim",
+        str(mission),
+        "--master",
+        f"udpin:127.0.0.1:{port}",
+        "--out",
+        f"udpout:127.0.0.1:{_free_port()}",
+        "--speedup",
+        "5",
+    )
+    svc = _cli(
+        "mission",
+        "start",
+        str(mission),
+        "--connect",
+        f"udpout:127.0.0.1:{port}",
+        "--arm",
+        "--set-guided",
+        "--log-dir",
+        str(log_dir),
+    )
+    return mock, svc
+
+
+def _stop(*procs: subprocess.Popen) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=10)
+        if p.stderr is not None:
+            p.stderr.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_service_logs_survive_a_signal_mid_mission(tmp_path: Path, sig: signal.Signals) -> None:
+    log_dir = tmp_path / "logs"
+    mock, svc = _mission_in_flight(tmp_path, log_dir)
+    try:
+        events = _wait_for_line(log_dir, "mission_start")
+        time.sleep(1.0)  # a few seconds of sim time with setpoints and telemetry
+        svc.send_signal(sig)
+        code = svc.wait(timeout=20)
+    finally:
+        _stop(svc, mock)
+    tlog = events.with_name(events.name.replace(".events.jsonl", ".tlog"))
+    lines = read_events(events)
+    raw = events.read_bytes()
+    packets = list(read_tlog(tlog))
+    assert len(packets) > 50
+    if sig == signal.SIGTERM:  # a clean stop: the record is whole and says so
+        assert code == 1  # `mission start` documents 1 for "stopped by a signal" (run: 0)
+        assert raw.endswith(b"\n") and raw.count(b"\n") == len(lines)
+        assert lines[-1]["type"] == "stop" and lines[-1]["outcome"] == "stopped"
+        assert _tlog_tail(tlog) == 0
+    else:  # every complete line and packet is there; at most one torn record at the end
+        assert code == -signal.SIGKILL
+        assert raw.count(b"\n") == len(lines) and lines[0]["type"] and len(lines) >= 3
+        assert _tlog_tail(tlog) < 8 + 280
+    mlog = mavutil.mavlogfile(str(tlog))
+    n = 0
+    while mlog.recv_msg() is not None:
+        n += 1
+    mlog.close()
+    assert n >= len(packets) - 1
+
+
+@pytest.mark.slow
+def test_two_runs_in_one_log_dir_never_overwrite(tmp_path: Path) -> None:
+    log_dir = tmp_path / "logs"
+    first_files: dict[str, bytes] = {}
+    for run in range(2):
+        mock, svc = _mission_in_flight(tmp_path, log_dir)
+        try:
+            _wait_for_line(log_dir, "mission_start") if run == 0 else time.sleep(3.0)
+            svc.send_signal(signal.SIGTERM)
+            svc.wait(timeout=20)
+        finally:
+            _stop(svc, mock)
+        if run == 0:
+            first_files = {p.name: p.read_bytes() for p in log_dir.iterdir()}
+    names = sorted(p.name for p in log_dir.iterdir())
+    assert len(names) == 4, names  # an events log and a tlog per run
+    for name, data in first_files.items():
+        assert (log_dir / name).read_bytes() == data  # the first run's files are untouched
