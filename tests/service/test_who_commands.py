@@ -4,8 +4,10 @@ autopilot in MANUAL: honoured, it would read as a pilot taking over and abort th
 
 from __future__ import annotations
 
-import asyncio
 import dataclasses
+import socket
+
+import pytest
 
 from usv_guidance.link import MavlinkCodec
 
@@ -14,49 +16,54 @@ from .conftest import fly, make_session
 KEY = bytes(range(1, 33))
 
 
-def _spoofer(tasks: list, spoof_id: tuple[int, int]):
+@pytest.fixture
+def socks():
+    opened: list[socket.socket] = []
+    yield opened
+    for sock in opened:
+        sock.close()
+
+
+def _spoofer(socks: list, spoof_id: tuple[int, int]):
+    """Every 0.5 s of sim time (a hook of the mock's tick), one spoofed heartbeat to the
+    service's port from another socket: tied to sim time, so as many arrive at any speed."""
+
     def hook(sitl, svc):
-        async def spoof() -> None:
-            from usv_guidance.endpoint import open_transport
+        port = svc.backend.endpoint.port
+        fake = MavlinkCodec(*spoof_id)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        socks.append(sock)
 
-            port = svc.backend.endpoint.port
-            fake = MavlinkCodec(*spoof_id)
-            link = await open_transport(f"udpout:127.0.0.1:{port}")
-            try:
-                while True:
-                    link.send(fake.encode(fake.mav.heartbeat_encode(11, 3, 129, 0, 4)))
-                    await asyncio.sleep(0.05)
-            finally:
-                link.close()
+        def spoof(ap):
+            if ap.tick % 25 == 0:
+                sock.sendto(fake.encode(fake.mav.heartbeat_encode(11, 3, 129, 0, 4)),
+                            ("127.0.0.1", port))
 
-        tasks.append(asyncio.ensure_future(spoof()))
+        sitl.autopilot.hooks.append(spoof)
 
     return hook
 
 
-def test_other_systems_are_ignored_and_counted(tmp_path, short_mission) -> None:
-    tasks: list = []
+def test_other_systems_are_ignored_and_counted(tmp_path, short_mission, socks) -> None:
     r = fly(make_session(tmp_path, short_mission), short_mission,
-            sitl_hook=_spoofer(tasks, (7, 1)))
+            sitl_hook=_spoofer(socks, (7, 1)))
     assert r["reached"] and r["service_outcome"] == "reached"
     assert r["counters"]["filtered"] > 10
 
 
 def test_with_signing_required_an_unsigned_spoof_of_the_autopilot_is_rejected(
-        tmp_path, short_mission) -> None:
-    tasks: list = []
+        tmp_path, short_mission, socks) -> None:
     session = make_session(tmp_path, short_mission, signing_required=True)
     session = dataclasses.replace(session, signing_key=KEY)
-    r = fly(session, short_mission, sitl_hook=_spoofer(tasks, (1, 1)))
+    r = fly(session, short_mission, sitl_hook=_spoofer(socks, (1, 1)))
     assert r["reached"] and r["service_outcome"] == "reached", r["reason"]
     c = r["counters"]
     assert c["dropped_unsigned"] > 10  # the spoofed heartbeats
     assert c["signed_ok"] > 100  # the mock's signed telemetry
 
 
-def test_without_signing_the_same_spoof_takes_the_boat_away(tmp_path, short_mission) -> None:
+def test_without_signing_the_same_spoof_takes_the_boat_away(tmp_path, short_mission, socks) -> None:
     """The control case: it is the signature, not luck, that saved the previous mission."""
-    tasks: list = []
     r = fly(make_session(tmp_path, short_mission), short_mission,
-            sitl_hook=_spoofer(tasks, (1, 1)))
+            sitl_hook=_spoofer(socks, (1, 1)))
     assert r["service_outcome"] != "reached"
