@@ -599,6 +599,40 @@ def _free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
+# ------------------------------------------------------------------------------ the fault table
+LOSSY = {**DETOUR_SERVICE, "command_retries": 8}
+# (name, spec, fly() keywords): the flights of tests/reliability/test_link_faults.py.
+FAULT_CASES: list[tuple[str, FaultSpec, dict[str, Any]]] = [
+    ("clean link", FaultSpec(), {}),
+    ("loss 30 %", FaultSpec(loss=0.3), {"service": LOSSY, "seed": 2}),
+    ("latency 300 +- 100 ms", FaultSpec(latency_ms=300, jitter_ms=100), {}),
+    ("duplicate + reorder 20 %", FaultSpec(duplicate=0.2, reorder=0.2), {}),
+    ("corrupt 20 %", FaultSpec(corrupt=0.2), {}),
+    (
+        "all at once",
+        FaultSpec(loss=0.3, latency_ms=300, jitter_ms=100, duplicate=0.1, reorder=0.1, corrupt=0.1),
+        {"service": LOSSY, "seed": 2},
+    ),
+    (
+        "5 s outage at 12 s",
+        FaultSpec(outages=((12.0, 5.0),)),
+        {"data": SHORT, "speedup": 4.0, "service": {**DETOUR_SERVICE, "stale_timeout_s": 1.0}},
+    ),
+    ("autopilot reboot at 30 s", FaultSpec(reboots=(30.0,)), {}),
+]
+
+
+async def fault_table(seeds: int = 1) -> list[dict[str, Any]]:
+    """Fly every case of :data:`FAULT_CASES` (``seeds`` times, seed offset) and summarise."""
+    rows = []
+    for name, spec, kw in FAULT_CASES:
+        for k in range(seeds):
+            kw2 = {**kw, "seed": kw.get("seed", 0) + k}
+            f = await fly(spec, **kw2)
+            rows.append({"case": name, "seed": kw2["seed"], **f.summary()})
+    return rows
+
+
 # ------------------------------------------------------------------------------ command line
 def _figure(samples: list[Sample], path: Path, title: str) -> None:
     import matplotlib
@@ -648,6 +682,9 @@ def main(argv: list[str] | None = None) -> int:
         help="write PREFIX.json (samples) and PREFIX.png (figure)",
     )
     args = parser.parse_args(argv)
+    if args.faults_table:
+        print(json.dumps(asyncio.run(fault_table(args.faults_table)), indent=1))
+        return 0
     spec = FaultSpec() if args.no_faults else SOAK_FAULTS
     log = logging.getLogger("usv_guidance.soak")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -667,6 +704,7 @@ def main(argv: list[str] | None = None) -> int:
         )
 
     with tempfile.TemporaryDirectory() as tmp:
+        log_dir = Path(tmp) if args.out is None else args.out.parent / (args.out.name + "-logs")
         samples, report = asyncio.run(
             soak(
                 args.sim_hours * 3600.0,
@@ -674,11 +712,11 @@ def main(argv: list[str] | None = None) -> int:
                 speedup=args.speedup,
                 sample_s=args.sample_s,
                 seed=args.seed,
-                log_dir=Path(tmp),
+                log_dir=log_dir,
                 on_sample=show,
             )
         )
-        logs = {p.name.split(".", 1)[1]: p.stat().st_size for p in Path(tmp).iterdir()}
+        logs = {p.name.split(".", 1)[1]: p.stat().st_size for p in log_dir.iterdir()}
     log.info("service: %s (%s)", report.outcome, report.reason)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -18,11 +18,9 @@ import asyncio
 import pytest
 
 from usv_guidance.faults import FaultSpec
-from usv_guidance.soak import DETOUR_SERVICE, SHORT, Flight, fly
+from usv_guidance.soak import DETOUR_SERVICE, LOSSY, SHORT, Flight, fly
 
 pytestmark = pytest.mark.slow  # 5-25 s of wall time each
-
-LOSSY = {**DETOUR_SERVICE, "command_retries": 8}
 
 
 def _fly(spec: FaultSpec, **kw: object) -> Flight:
