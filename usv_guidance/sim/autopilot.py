@@ -69,6 +69,8 @@ __all__ = ["Autopilot", "MODE_NAMES", "MODE_NUMBERS", "DT_US", "Statustext"]
 
 log = logging.getLogger(__name__)
 
+Msg = mav.MAVLink_message  # a decoded message (fields by name, as pymavlink makes them)
+
 DT_US = 20_000  # one 50 Hz tick
 _DT = DT_US / 1e6
 
@@ -569,15 +571,15 @@ class Autopilot:
         for link in self._links.values():
             link.out.append(msg)
 
-    def _on_heartbeat(self, msg, link_id: int) -> None:
+    def _on_heartbeat(self, msg: Msg, link_id: int) -> None:
         self._note_gcs(msg)
 
-    def _note_gcs(self, msg) -> None:
+    def _note_gcs(self, msg: Msg) -> None:
         """GCS_MAVLINK::handle_heartbeat(): only the GCS sysid counts, whatever its MAV_TYPE."""
         if msg.get_srcSystem() == int(self.params["SYSID_MYGCS"]):
             self._gcs_seen_us = self.t_us
 
-    def _on_command(self, msg, link_id: int) -> None:
+    def _on_command(self, msg: Msg, link_id: int) -> None:
         is_int = msg.get_type() == "COMMAND_INT"
         cmd = msg.command
         if not is_int and cmd in _LOCATION_COMMANDS:
@@ -598,7 +600,7 @@ class Autopilot:
             self._reboot_after_ack = False
             self._reboots_at.insert(0, self.t_us + DT_US)  # after this tick's output
 
-    def _on_set_mode(self, msg, link_id: int) -> None:
+    def _on_set_mode(self, msg: Msg, link_id: int) -> None:
         result = self._set_mode_common(msg.base_mode, msg.custom_mode)
         self._reply(link_id, mav.MAVLink_command_ack_message(
             11, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
@@ -608,10 +610,10 @@ class Autopilot:
             return DENIED
         return ACCEPTED if self.set_mode(int(custom_mode)) else FAILED
 
-    def _cmd_do_set_mode(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_do_set_mode(self, msg: Msg, link_id: int, is_int: bool) -> int:
         return self._set_mode_common(msg.param1, msg.param2)
 
-    def _cmd_arm(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_arm(self, msg: Msg, link_id: int, is_int: bool) -> int:
         p1, p2 = msg.param1, round(msg.param2)
         if p1 == 1:
             return ACCEPTED if self.arm(force=p2 in (_FORCE_ARM, _FORCE_ARM_DISARM)) else FAILED
@@ -619,7 +621,7 @@ class Autopilot:
             return ACCEPTED if self.disarm(force=p2 == _FORCE_ARM_DISARM) else FAILED
         return UNSUPPORTED
 
-    def _cmd_reposition(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_reposition(self, msg: Msg, link_id: int, is_int: bool) -> int:
         """handle_command_int_do_reposition() (GCS_MAVLink_Rover.cpp)."""
         change_mode = int(msg.param2) & 1
         if self.mode != GUIDED and not change_mode:
@@ -634,7 +636,7 @@ class Autopilot:
             return FAILED
         return ACCEPTED if self.set_destination(self._latlon_ne(msg.x, msg.y)) else FAILED
 
-    def _cmd_change_speed(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_change_speed(self, msg: Msg, link_id: int, is_int: bool) -> int:
         if int(msg.param1) not in (0, 1):  # airspeed or groundspeed; climb/descent denied
             return DENIED
         return ACCEPTED if self.set_desired_speed(msg.param2) else FAILED
@@ -650,15 +652,15 @@ class Autopilot:
         self._speed_override = speed
         return True
 
-    def _cmd_rtl(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_rtl(self, msg: Msg, link_id: int, is_int: bool) -> int:
         return ACCEPTED if self.set_mode(RTL) else FAILED
 
-    def _cmd_mission_start(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_mission_start(self, msg: Msg, link_id: int, is_int: bool) -> int:
         if msg.param1 != 0 or msg.param2 != 0:
             return DENIED
         return ACCEPTED if self.set_mode(AUTO) else FAILED
 
-    def _cmd_set_home(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_set_home(self, msg: Msg, link_id: int, is_int: bool) -> int:
         lat, lon = (msg.x / 1e7, msg.y / 1e7) if is_int else (msg.param5, msg.param6)
         return ACCEPTED if self._set_home(msg.param1 == 1, lat, lon) else DENIED
 
@@ -676,7 +678,7 @@ class Autopilot:
         self.broadcast(telemetry.home_position(self))
         return True
 
-    def _cmd_set_mission_current(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_set_mission_current(self, msg: Msg, link_id: int, is_int: bool) -> int:
         seq = int(msg.param1)
         if not 0 <= seq < max(self.mission.count(MISSION), 1):
             return FAILED
@@ -689,7 +691,7 @@ class Autopilot:
         self.auto.set_current(seq)
         self.broadcast(telemetry.mission_current(self))
 
-    def _cmd_request_message(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_request_message(self, msg: Msg, link_id: int, is_int: bool) -> int:
         """REQUEST_MESSAGE: FAILED for ids ArduPilot has no mapping for; data queued after
         the ACK, or nothing when unavailable."""
         msg_id = int(msg.param1)
@@ -707,12 +709,12 @@ class Autopilot:
             self._after_ack.append(out)
         return ACCEPTED
 
-    def _cmd_set_global_origin(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_set_global_origin(self, msg: Msg, link_id: int, is_int: bool) -> int:
         """DENIED for a bad location, else FAILED: the EKF origin is set once, at boot."""
         lat, lon = (msg.x, msg.y) if is_int else (round(msg.param5 * 1e7), round(msg.param6 * 1e7))
         return FAILED if _valid_latlon(lat, lon) and (lat or lon) else DENIED
 
-    def _cmd_reboot(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_reboot(self, msg: Msg, link_id: int, is_int: bool) -> int:
         """handle_preflight_reboot(): refused armed; p1 1 (reboot) or 3 (bootloader)."""
         if self.armed:
             return FAILED
@@ -721,17 +723,17 @@ class Autopilot:
         self._reboot_after_ack = True
         return ACCEPTED
 
-    def _cmd_get_home(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_get_home(self, msg: Msg, link_id: int, is_int: bool) -> int:
         self._after_ack.append(telemetry.home_position(self))
         return ACCEPTED
 
-    def _cmd_capabilities(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_capabilities(self, msg: Msg, link_id: int, is_int: bool) -> int:
         if int(msg.param1) != 1:
             return UNSUPPORTED
         self._after_ack.append(telemetry.autopilot_version(self))
         return ACCEPTED
 
-    def _cmd_set_interval(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_set_interval(self, msg: Msg, link_id: int, is_int: bool) -> int:
         msg_id, interval = int(msg.param1), int(msg.param2)
         if msg.param3 != 0 or interval < -1:
             return DENIED
@@ -740,7 +742,7 @@ class Autopilot:
         self._links[link_id].streams.set_interval(msg_id, interval)
         return ACCEPTED
 
-    def _cmd_get_interval(self, msg, link_id: int, is_int: bool) -> int:
+    def _cmd_get_interval(self, msg: Msg, link_id: int, is_int: bool) -> int:
         msg_id = int(msg.param1)
         if not 0 <= msg_id <= 0xFFFF:
             return FAILED  # cannot even be answered in MESSAGE_INTERVAL's uint16
@@ -751,7 +753,7 @@ class Autopilot:
         self._after_ack.append(mav.MAVLink_message_interval_message(msg_id, iv or -1))
         return ACCEPTED
 
-    def _on_request_data_stream(self, msg, link_id: int) -> None:
+    def _on_request_data_stream(self, msg: Msg, link_id: int) -> None:
         """No ack. start_stop 0 -> off, 1 -> req_message_rate; ALL (0) skips PARAMS."""
         if msg.start_stop not in (0, 1):
             return
@@ -763,7 +765,7 @@ class Autopilot:
             streams.set_group_rate(g, rate)
 
     # ------------------------------------------------------------------ guided targets
-    def _on_position_target(self, msg, link_id: int) -> None:
+    def _on_position_target(self, msg: Msg, link_id: int) -> None:
         """handle_set_position_target_local_ned() / _global_int(): silent drops (contract §2)."""
         if self.mode != GUIDED:
             return
@@ -793,7 +795,7 @@ class Autopilot:
         else:
             self._velocity_yaw_target(msg, local and frame in _BODY_FRAMES)
 
-    def _velocity_yaw_target(self, msg, body: bool) -> None:
+    def _velocity_yaw_target(self, msg: Msg, body: bool) -> None:
         """The no-position branches, in Rover's order; yaw AND yaw rate together do nothing."""
         mask = msg.type_mask
         vel_used = not mask & _VEL_IGNORE
@@ -836,7 +838,7 @@ class Autopilot:
         g.sub, g.rate, g.speed = "rate", rate, speed
         g.target_time_us, g.have_target = self.t_us, True
 
-    def _on_attitude_target(self, msg, link_id: int) -> None:
+    def _on_attitude_target(self, msg: Msg, link_id: int) -> None:
         """handle_set_attitude_target(): thrust x WP_SPEED, heading from q or body yaw rate."""
         if self.mode != GUIDED or msg.type_mask & 0x40:
             return
@@ -849,7 +851,7 @@ class Autopilot:
         else:
             self._guided_rate(msg.body_yaw_rate, speed)
 
-    def _on_mission_item(self, msg, link_id: int) -> None:
+    def _on_mission_item(self, msg: Msg, link_id: int) -> None:
         """MISSION_ITEM(_INT) current=2 is a guided goto, 3 a change-alt; else the protocol."""
         if msg.current == 3:
             self._reply(link_id, _mission_ack(msg, 0))
@@ -865,7 +867,7 @@ class Autopilot:
                 ok = self.set_destination(self._latlon_ne(lat, lon))
         self._reply(link_id, _mission_ack(msg, 0 if ok else 1))
 
-    def _on_mission_protocol(self, msg, link_id: int) -> None:
+    def _on_mission_protocol(self, msg: Msg, link_id: int) -> None:
         if msg.get_type() == "MISSION_SET_CURRENT":
             if 0 <= msg.seq < max(self.mission.count(MISSION), 1):
                 self._set_mission_current(msg.seq)
@@ -877,27 +879,27 @@ class Autopilot:
         self.mission.changed.clear()
 
     # ------------------------------------------------------------------ params, misc
-    def _on_param_request_list(self, msg, link_id: int) -> None:
+    def _on_param_request_list(self, msg: Msg, link_id: int) -> None:
         pending = self._links[link_id].params_pending
         pending.clear()
         pending.extend(range(len(self.params)))
 
-    def _on_param_request_read(self, msg, link_id: int) -> None:
+    def _on_param_request_read(self, msg: Msg, link_id: int) -> None:
         name = self.params.name_at(msg.param_index) if msg.param_index >= 0 else msg.param_id
         if name is not None and name in self.params:
             self._reply(link_id, telemetry.param_value(self, name, self.params.index(name)))
 
-    def _on_param_set(self, msg, link_id: int) -> None:
+    def _on_param_set(self, msg: Msg, link_id: int) -> None:
         name = msg.param_id
         if self.params.set(name, msg.param_value):
             # ArduPilot answers a set on every link, with index -1
             self.broadcast(telemetry.param_value(self, name, 65535))
 
-    def _on_timesync(self, msg, link_id: int) -> None:
+    def _on_timesync(self, msg: Msg, link_id: int) -> None:
         if msg.tc1 == 0:
             self._reply(link_id, mav.MAVLink_timesync_message(self.uptime_us * 1000, msg.ts1))
 
-    def _on_ftp(self, msg, link_id: int) -> None:
+    def _on_ftp(self, msg: Msg, link_id: int) -> None:
         """MAVFTP: NAK every request (FileNotFound), ACK terminate/reset, so MAVProxy falls
         back to PARAM_REQUEST_LIST at once."""
         p = list(msg.payload)
@@ -913,7 +915,7 @@ class Autopilot:
         self._reply(link_id, mav.MAVLink_file_transfer_protocol_message(
             0, msg.get_srcSystem(), msg.get_srcComponent(), reply))
 
-    def _on_setup_signing(self, msg, link_id: int) -> None:
+    def _on_setup_signing(self, msg: Msg, link_id: int) -> None:
         """GCS_MAVLINK::handle_setup_signing(): one key for every link, no ack; an all-zero
         key with timestamp 0 turns signing off. Refused while armed."""
         if self.armed:
@@ -926,7 +928,7 @@ class Autopilot:
             self.signing_key = key
             self.signing_timestamp = int(msg.initial_timestamp)
 
-    def _on_manual_control(self, msg, link_id: int) -> None:
+    def _on_manual_control(self, msg: Msg, link_id: int) -> None:
         self._note_gcs(msg)
 
     # ================================================================== telemetry
@@ -1008,12 +1010,12 @@ class Autopilot:
             map(in_poly, fence.inclusion_polygons))
 
 
-def _mission_ack(msg, result: int) -> mav.MAVLink_message:
+def _mission_ack(msg: Msg, result: int) -> mav.MAVLink_message:
     return mav.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result,
                                            getattr(msg, "mission_type", 0))
 
 
-def _finite_used(msg, mask: int, local: bool) -> bool:
+def _finite_used(msg: Msg, mask: int, local: bool) -> bool:
     """Every field of a SET_POSITION_TARGET_* that its type_mask says is used is finite."""
     used: list[float] = []
     if not mask & _POS_IGNORE and local:

@@ -170,7 +170,8 @@ class MissionStore:
             return [(up.link, _request(up))]
         return []
 
-    def _start_upload(self, msg, link: int, peer: tuple[int, int], now_us: int) -> list[Reply]:
+    def _start_upload(self, msg: mav.MAVLink_message, link: int, peer: tuple[int, int],
+                      now_us: int) -> list[Reply]:
         mtype = msg.mission_type
         if msg.count > _MAX_ITEMS:
             return [(link, _ack(peer, NO_SPACE, mtype))]
@@ -181,7 +182,8 @@ class MissionStore:
         self._upload = _Upload(mtype, msg.count, link, peer, [], now_us, now_us)
         return [(link, _request(self._upload))]
 
-    def _receive_item(self, msg, link: int, peer: tuple[int, int], now_us: int) -> list[Reply]:
+    def _receive_item(self, msg: mav.MAVLink_message, link: int, peer: tuple[int, int],
+                      now_us: int) -> list[Reply]:
         up = self._upload
         if msg.current in (2, 3):
             return []  # guided / change-alt requests are the autopilot's, not ours
