@@ -675,6 +675,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-faults", action="store_true")
     parser.add_argument(
+        "--faults-table",
+        type=int,
+        default=0,
+        metavar="SEEDS",
+        help="instead of the soak: fly every fault case SEEDS times, print JSON",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         default=None,
