@@ -136,7 +136,8 @@ class RunReport:
     legs: int = 0
     legs_reached: int = 0
     setpoints_sent: int = 0
-    escapes: int = 0
+    traps: int = 0  # trap detections (each starts an escape)
+    escapes: int = 0  # escapes ended, whatever their outcome (as ``plan`` counts them)
     events: list[dict[str, Any]] = field(default_factory=list)
     records: int = 0
     duration_s: float = 0.0
@@ -343,7 +344,10 @@ class GuidanceService:
             record = await self._queue.get()
             if record is None:
                 return
-            self._write(record)
+            if self.event_log is not None and self.event_log.fsync:
+                await asyncio.to_thread(self._write, record)  # a disk sync must not stall us
+            else:
+                self._write(record)
 
     def _write(self, record: dict[str, Any]) -> None:
         if self.event_log is not None:
@@ -721,6 +725,8 @@ class GuidanceService:
                                            for k, v in d.items()})
         self.report.events.append(json_safe({"leg": leg, **d}))
         if d["kind"] == "trap_detected":
+            self.report.traps += 1
+        elif d["kind"] == "escape_ended":
             self.report.escapes += 1
         vt = d.get("virtual_target")
         if d["kind"] == "trap_detected" and vt is not None and s.position_ned is not None:

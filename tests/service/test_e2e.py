@@ -280,3 +280,25 @@ def test_autopilot_reboot_mid_mission_stops_safely(tmp_path, short_mission) -> N
     assert r["reason"] in ("autopilot rebooted", "pilot switched to MANUAL")
     assert not any(e["type"] == "mode_change" and e["by"] == "service" and e["t"] > reboot["t"]
                    for e in records)
+
+
+def test_telemetry_falls_back_to_request_data_stream(tmp_path, short_mission) -> None:
+    """An autopilot that ignores SET_MESSAGE_INTERVAL (no ACK): REQUEST_DATA_STREAM instead."""
+    seen: list[str] = []
+
+    def hook(sitl, svc):
+        ap = sitl.autopilot
+        handle = ap.handle
+
+        def old_firmware(msg, link):
+            if msg.get_type() == "COMMAND_LONG" and msg.command == 511:
+                return  # never answered
+            seen.append(msg.get_type())
+            handle(msg, link)
+
+        ap.handle = old_firmware
+
+    r = fly(make_session(tmp_path, short_mission), short_mission, sitl_hook=hook)
+    telemetry = next(e for e in read_events(r["log"]["events"]) if e["type"] == "telemetry")
+    assert telemetry["method"] == "stream" and "REQUEST_DATA_STREAM" in seen
+    assert r["reached"]

@@ -43,6 +43,7 @@ def main(args: argparse.Namespace) -> int:
                                     set_guided=args.set_guided, arm=args.arm,
                                     on_record=print_record))
     print(f"mission {args.mission.stem}: {report.outcome} ({report.reason}), "
-          f"{report.legs_reached}/{report.legs} legs, {report.escapes} escapes, "
+          f"{report.legs_reached}/{report.legs} legs, {report.traps} traps, "
+          f"{report.escapes} escapes, "
           f"{report.setpoints_sent} setpoints, {report.duration_s:.0f} s; log {paths.events}")
     return 0 if report.reached else 1
