@@ -313,3 +313,39 @@ def test_sitl_start_script_runs_the_mock(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "sysid 38" in proc.stdout and "tcpin:127.0.0.1:6130" in proc.stdout
     assert "udpout:127.0.0.1:14920" in proc.stdout and "udpout:127.0.0.1:14921" in proc.stdout
+
+
+def test_type_mask_and_frame_cases_over_the_wire(sitl_factory):
+    """The in-memory cases of test_guided.py, a few of each kind, through real sockets (at 5x:
+    a velocity target lives 3 s of sim time, which speedup 0 makes a few milliseconds)."""
+    sitl, gcs = sitl_factory(speedup=5)
+    ap = sitl.autopilot
+    assert gcs.command(176, 1, GUIDED) == 0
+    cases = [  # (frame, mask, x, vx, yaw, rate, expected sub-mode)
+        (1, POS_ONLY, 10, 0, 0, 0, "wp"), (7, POS_ONLY, 10, 0, 0, 0, "wp"),
+        (8, POS_ONLY, 10, 0, 0, 0, "wp"), (9, POS_ONLY, 10, 0, 0, 0, "wp"),
+        (1, VEL_ONLY, 0, 1, 0, 0, "heading"), (1, 0x09E7, 0, 1, 0.5, 0, "heading"),
+        (1, 0x05E7, 0, 1, 0, 0.1, "rate"), (1, 0x09FF, 0, 0, 0.5, 0, "heading"),
+        (1, 0x05FF, 0, 0, 0, 0.1, "rate"),
+    ]
+    for frame, mask, x, vx, yaw, rate, sub in cases:
+        assert gcs.command(176, 1, 4) == 0 and gcs.command(176, 1, GUIDED) == 0  # reset
+        gcs.mav.set_position_target_local_ned_send(0, 1, 1, frame, mask, x, 0, 0, vx, 0, 0,
+                                                   0, 0, 0, yaw, rate)
+        assert wait_until(lambda s=sub: ap.guided.sub == s), (frame, mask, ap.guided.sub)
+    gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, POS_ONLY & ~0xC0, 10, 0, 0, 0, 0,
+                                               0, 0, 0, 0, 0, 0)
+    first = gcs.wait("STATUSTEXT", lambda m: m.text.startswith("Ignoring"))
+    rest = gcs.wait("STATUSTEXT", lambda m: m.id == first.id and m.chunk_seq == 1)
+    assert first.id != 0  # over 50 characters: MAVLink 2 chunks, as recent ArduPilot sends
+    assert first.text + rest.text == (
+        "Ignoring SET_POSITION_TARGET_LOCAL_NED; set ACC_IGNORE in mask")
+
+
+def wait_until(cond, timeout: float = 5.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.005)
+    return False
