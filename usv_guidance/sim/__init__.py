@@ -10,7 +10,8 @@ through MAVLink on a socket, exactly as it would see a real autopilot.
 
 from .autopilot import DT_US, MODE_NAMES, MODE_NUMBERS, Autopilot
 from .config import SimConfig
+from .server import MockSitl, build_autopilot
 from .truth import Collision, TruthRecorder, TruthSample
 
-__all__ = ["Autopilot", "SimConfig", "DT_US", "MODE_NAMES", "MODE_NUMBERS", "TruthRecorder",
-           "TruthSample", "Collision"]
+__all__ = ["Autopilot", "MockSitl", "SimConfig", "build_autopilot", "DT_US", "MODE_NAMES",
+           "MODE_NUMBERS", "TruthRecorder", "TruthSample", "Collision"]
