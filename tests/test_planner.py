@@ -29,7 +29,9 @@ def test_pure_core_imports_no_io() -> None:
         "import sys\n"
         "import usv_guidance.potential, usv_guidance.trap, usv_guidance.pso\n"
         "import usv_guidance.planner, usv_guidance.kinematic, usv_guidance.metrics\n"
-        "bad = [m for m in ('asyncio', 'pymavlink', 'yaml', 'matplotlib') if m in sys.modules]\n"
+        "import usv_guidance.visibility\n"
+        "bad = [m for m in ('asyncio', 'pymavlink', 'yaml', 'matplotlib', 'usv_guidance.bench',\n"
+        "                   'pyswarms', 'extremitypathfinder') if m in sys.modules]\n"
         "print(bad)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -179,7 +181,31 @@ def test_paper_variant_differs_only_in_named_options() -> None:
                        boundary_fallback=False),
         safety=replace(CFG.safety, enabled=False),
         pso=replace(CFG.pso, weights=replace(CFG.pso.weights, w_g=0.0)),
+        max_turn_deg=180.0,
+        trap=replace(CFG.trap, enclosure_reading="obstacles"),
     )
+
+
+def test_turn_per_step_is_limited_from_the_last_command_or_the_given_heading() -> None:
+    """The goal straight behind: the improved planner turns max_turn_deg per step, the
+    paper's variant reverses at once."""
+    goal = np.array([-500.0, 0.0])
+    imp = make_planner("improved", CFG, Obstacles(), goal)
+    s = imp.step([0.0, 0.0], heading=0.0)  # heading north, goal due south
+    assert np.degrees(abs(np.arctan2(s.direction[1], s.direction[0]))) == pytest.approx(
+        CFG.max_turn_deg)
+    s2 = imp.step(s.next_point)  # no heading given: from the last command
+    turn = np.degrees(np.arccos(np.clip(s.direction @ s2.direction, -1.0, 1.0)))
+    assert turn == pytest.approx(CFG.max_turn_deg)
+    paper = make_planner("improved-paper", CFG, Obstacles(), goal)
+    np.testing.assert_allclose(paper.step([0.0, 0.0], heading=0.0).direction, [-1.0, 0.0])
+
+
+def test_offline_event_time_is_travel_over_nominal_speed() -> None:
+    case = paper_cases()[1]
+    r = run("improved", CFG, case.obstacles, case.start, case.goals)
+    ev = r.events[0]
+    assert ev.t == pytest.approx(ev.step * CFG.step_m / CFG.run.nominal_speed_mps)
 
 
 def test_from_inside_an_obstacle_the_step_heads_out() -> None:

@@ -33,8 +33,41 @@ def _ring(bearings_deg: list[float], dist: float = 30.0, radius: float = 5.0) ->
     ],
     ids=["none", "one", "two-opposite", "three", "four-at-90", "two-close", "across-north"],
 )
-def test_enclosure_score(bearings_deg: list[float], expected: float) -> None:
-    assert enclosure_score(Q, _ring(bearings_deg), RHO0) == pytest.approx(expected, abs=1e-9)
+@pytest.mark.parametrize("reading", ["obstacles", "boundary"])
+def test_enclosure_score(bearings_deg: list[float], expected: float, reading: str) -> None:
+    """The paper's cases hold in both readings (circles add no boundary samples)."""
+    score = enclosure_score(Q, _ring(bearings_deg), RHO0, reading=reading)
+    assert score == pytest.approx(expected, abs=1e-9)
+
+
+def _cup(depth: float = 40.0, half_width: float = 25.0, wall: float = 5.0) -> Obstacles:
+    """One U-shaped polygon around Q, open to the south (bearing 180 degrees)."""
+    n, e = Q
+    w, d = half_width, depth
+    return Obstacles.from_shapes(polygons=[[
+        [n - d, e - w - wall], [n + 20 + wall, e - w - wall], [n + 20 + wall, e + w + wall],
+        [n - d, e + w + wall], [n - d, e + w], [n + 20, e + w], [n + 20, e - w], [n - d, e - w],
+    ]])
+
+
+def test_one_polygon_cup_scores_its_walls_in_the_boundary_reading() -> None:
+    """The paper's reading counts the cup once (0); the boundary reading sees its walls."""
+    cup = _cup()
+    assert enclosure_score(Q, cup, RHO0, reading="obstacles") == 0.0
+    score = enclosure_score(Q, cup, RHO0, reading="boundary")
+    # Walls within rho0 run from the west wall's mouth end round north to the east one's:
+    # the open gap is the mouth, seen between the two wall ends 40 m south, 25 m either side.
+    gap = 2.0 * math.atan2(25.0, 40.0)
+    assert score == pytest.approx((2 * math.pi - gap) / (2 * math.pi), abs=0.03)
+    assert score > 0.6
+    s = free_sector(Q, cup, RHO0, reading="boundary")
+    assert s.contains(math.pi) and not s.contains(0.0)  # out through the mouth only
+    assert s.width == pytest.approx(gap, abs=0.15)
+
+
+def test_unknown_reading_is_an_error() -> None:
+    with pytest.raises(ValueError, match="reading"):
+        enclosure_score(Q, _cup(), RHO0, reading="walls")
 
 
 def test_enclosure_ignores_obstacles_beyond_rho0() -> None:

@@ -2,7 +2,8 @@
 
 Sun et al. 2026 simulate the vessel as a point that moves one fixed step along the commanded
 direction per iteration; this runner does exactly that with any planner, over one or more legs,
-and returns a :class:`RunResult` with the path, the events and the metrics.
+and returns a :class:`RunResult` with the path, the events and the metrics. Event times are
+``step index x step_m / run.nominal_speed_mps`` (s): the time a boat at that speed would take.
 """
 
 from __future__ import annotations
@@ -88,7 +89,8 @@ def run_planner(planner: Planner, config: PlannerConfig, obstacles: Obstacles, s
     leg, best, since_best, steps = 0, np.inf, 0, 0
     t0 = time.perf_counter()
     while steps < config.run.max_steps and since_best < config.run.no_progress_steps:
-        res = planner.step(q)
+        # Event time: the point vessel covers step_m per step at the nominal speed.
+        res = planner.step(q, t=steps * config.step_m / config.run.nominal_speed_mps)
         events.extend(res.events)
         if res.reached:
             leg += 1

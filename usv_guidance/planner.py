@@ -33,7 +33,7 @@ import numpy as np
 from .obstacles import Obstacles
 from .potential import ApfParams, PointField, field_at
 from .pso import INFEASIBLE, PsoParams, minimize, seed_swarm, virtual_target_cost
-from .trap import enclosure_score, free_sector, is_trapped
+from .trap import READINGS, enclosure_score, free_sector, is_trapped
 from .visibility import VisibilityGraph
 
 __all__ = [
@@ -66,6 +66,7 @@ class TrapParams:
     displacement_ratio: float = field(default=3.0, metadata={"min": 0.0, "min_exclusive": True})
     force_epsilon: float = field(default=1e-9, metadata={"min": 0.0})
     severe_enclosure: float = field(default=0.6, metadata={"min": 0.0, "max": 1.0})
+    enclosure_reading: str = field(default="boundary", metadata={"choices": READINGS})
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,7 @@ class RunParams:
 
     max_steps: int = field(default=4000, metadata={"min": 1})
     no_progress_steps: int = field(default=600, metadata={"min": 1})
+    nominal_speed_mps: float = field(default=2.0, metadata={"min": 0.0, "min_exclusive": True})
 
 
 @dataclass(frozen=True)
@@ -123,6 +125,8 @@ class PlannerConfig:
 
     step_m: float = field(default=5.0, metadata={"min": 0.0, "min_exclusive": True})
     goal_tolerance_m: float = field(default=5.0, metadata={"min": 0.0, "min_exclusive": True})
+    max_turn_deg: float = field(default=60.0, metadata={"min": 0.0, "min_exclusive": True,
+                                                        "max": 180.0})
     apf: ApfParams = field(default_factory=ApfParams)
     trap: TrapParams = field(default_factory=TrapParams)
     pso: PsoParams = field(default_factory=PsoParams)
@@ -207,6 +211,8 @@ def make_planner(
                            boundary_fallback=False),
             safety=replace(config.safety, enabled=False),
             pso=replace(config.pso, weights=replace(config.pso.weights, w_g=0.0)),
+            max_turn_deg=180.0,
+            trap=replace(config.trap, enclosure_reading="obstacles"),
         )
         return ImprovedPlanner(cfg, obstacles, goal, seed=seed, name="improved-paper")
     if name == "traditional":
@@ -246,6 +252,7 @@ class Planner:
 
     name = "apf"
     improved = True
+    turn_limited = False  # whether ``max_turn_deg`` applies (the improved planner only)
 
     def __init__(self, config: PlannerConfig, obstacles: Obstacles, goal: Any, *,
                  seed: int = 0, name: str | None = None) -> None:
@@ -268,6 +275,8 @@ class Planner:
         self._last_q: np.ndarray = self.goal
         self._last_t = 0.0
         self._graph: VisibilityGraph | None = None  # built on the first visibility route
+        self._turn_limit = math.radians(config.max_turn_deg) if self.turn_limited else math.pi
+        self._heading: np.ndarray | None = None  # the last commanded unit direction
 
     # ------------------------------------------------------------------ public
     def set_goal(self, goal: Any) -> None:
@@ -296,9 +305,13 @@ class Planner:
              t: float | None = None, step_m: float | None = None) -> PlannerStep:
         """One planner step from ``position`` (2,) [n, e] m.
 
-        heading and speed are accepted for callers that know them; the APF itself is a function
-        of position only. ``t`` (s) stamps events (the step index when None); ``step_m`` is the
-        travel per call (the config's ``step_m`` when None).
+        ``heading`` (degrees, bearing from north toward east), when given, is the vessel's
+        actual heading: the improved planner limits the commanded turn to ``max_turn_deg`` from
+        it (without it, from the last commanded direction, which is the heading in the
+        offline kinematic run). ``speed`` (m/s) is accepted for callers that know it and is
+        not used yet: the step length already comes as ``step_m``. ``t`` (s) stamps events
+        (the call index when None); ``step_m`` is the travel per call (the config's
+        ``step_m`` when None).
         """
         cfg = self.config
         q = _point(position)
@@ -306,6 +319,9 @@ class Planner:
         self._last_q = q
         tt = float(self._k) if t is None else float(t)
         self._last_t = tt
+        if heading is not None and math.isfinite(heading):
+            h = math.radians(float(heading))
+            self._heading = np.array([math.cos(h), math.sin(h)])
         step = cfg.step_m if step_m is None else float(step_m)
         events, self._pending = self._pending, []
         to_goal = self.goal - q
@@ -462,11 +478,15 @@ class Planner:
         if rho_g <= step and self._segment_free(q, self.goal):
             direction = (self.goal - q) / rho_g
             return self._result(direction, self.goal.copy(), f, mode, False, events)
+        if self._heading is not None and direction.any():
+            direction = _limit_turn(self._heading, direction, self._turn_limit)
         safety = self.config.safety
         if safety.enabled and clear - step <= safety.margin_m:
             direction = self._safe_direction(q, direction, step, clear)
             if not direction.any():
                 mode = "stalled"
+        if direction.any():
+            self._heading = direction
         return self._result(direction, q + step * direction, f, mode, False, events)
 
     def _segment_free(self, a: np.ndarray, b: np.ndarray) -> bool:
@@ -525,7 +545,7 @@ class TraditionalPlanner(Planner):
         self._stall_at = q
         if not fresh:
             return []
-        s = enclosure_score(q, self.obstacles, rho0)
+        s = enclosure_score(q, self.obstacles, rho0, reading=self.config.trap.enclosure_reading)
         self._enclosure = s
         esc = _Escape(q, u, self._k, s, s > self.config.trap.severe_enclosure, 0, 0, 0.0,
                       None, None, 0.0)
@@ -544,6 +564,7 @@ class ImprovedPlanner(Planner):
 
     name = "improved"
     improved = True
+    turn_limited = True
 
     def _on_trap(self, q: np.ndarray, u: float, f: np.ndarray, t: float) -> list[EscapeEvent]:
         """Steps 2-7: enclosure, escalation, tangent sector, seeded swarm, gbest as target.
@@ -554,7 +575,8 @@ class ImprovedPlanner(Planner):
         """
         cfg = self.config
         pso = cfg.pso
-        sector = free_sector(q, self.obstacles, cfg.apf.rho0_m)
+        sector = free_sector(q, self.obstacles, cfg.apf.rho0_m,
+                             reading=cfg.trap.enclosure_reading)
         severe = sector.score > cfg.trap.severe_enclosure
         self._enclosure = sector.score
         revisit = any(float(np.hypot(*(q - p))) <= cfg.escape.revisit_radius_m
@@ -659,7 +681,8 @@ class SaPlanner(Planner):
 
     def _on_trap(self, q: np.ndarray, u: float, f: np.ndarray, t: float) -> list[EscapeEvent]:
         sa = self.config.sa
-        s = enclosure_score(q, self.obstacles, self.config.apf.rho0_m)
+        s = enclosure_score(q, self.obstacles, self.config.apf.rho0_m,
+                            reading=self.config.trap.enclosure_reading)
         self._enclosure = s
         esc = _Escape(q, u, self._k, s, s > self.config.trap.severe_enclosure, sa.trials, 0,
                       self.config.step_m, None, None, 0.0, temperature=sa.t0)
@@ -710,6 +733,22 @@ def _point(value: Any) -> np.ndarray:
     if p.shape != (2,) or not np.isfinite(p).all():
         raise ValueError(f"expected a finite [north, east] point, got {value!r}")
     return p
+
+
+def _limit_turn(heading: np.ndarray, want: np.ndarray, limit: float) -> np.ndarray:
+    """``want`` (unit) turned back toward ``heading`` (unit) so the two differ by <= limit rad.
+
+    A reversal (exactly 180 degrees) turns to starboard (clockwise, bearing increasing).
+    """
+    if limit >= math.pi:
+        return want
+    cross = heading[0] * want[1] - heading[1] * want[0]
+    dot = heading[0] * want[0] + heading[1] * want[1]
+    ang = math.atan2(cross, dot)
+    if abs(ang) <= limit:
+        return want
+    a = math.atan2(heading[1], heading[0]) + math.copysign(limit, ang if ang else 1.0)
+    return np.array([math.cos(a), math.sin(a)])
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -14,11 +14,12 @@ either. Inputs are never mutated; float64 throughout.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .obstacles import Obstacles
+from .obstacles import Obstacles, _unit
 
 __all__ = [
     "ApfParams",
@@ -30,6 +31,7 @@ __all__ = [
     "total_force",
     "field_at",
     "PointField",
+    "swarm_field",
 ]
 
 _EPS = 1e-12
@@ -180,6 +182,88 @@ class PointField:
             else:
                 clear = min(clear, float(bound.min()))
         return u, f, clear
+
+
+def swarm_field(
+    points: np.ndarray, goal: np.ndarray, obstacles: Obstacles, params: ApfParams, *,
+    improved: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``field_at`` for many points (P, 2), screened: what the PSO scores a swarm with.
+
+    Potential and force equal ``field_at``'s bit for bit: circles are computed as there, and a
+    polygon is computed exactly only for the points its bounding circle comes within rho0 of;
+    for the other pairs Eq. (3)/(8) is zero anyway. The clearance (P,) is exact wherever it is
+    below rho0 and a lower bound (never more) elsewhere, which is all a feasibility test with a
+    margin below rho0 needs. Returns potential (P,), force (P, 2), clearance (P,).
+    """
+    q = np.asarray(points, dtype=float).reshape(-1, 2)
+    g = np.asarray(goal, dtype=float)
+    to_goal = g - q
+    rho_g = np.sqrt((to_goal * to_goal).sum(-1))
+    u = 0.5 * params.k_att * rho_g * rho_g
+    f = params.k_att * to_goal
+    if not len(obstacles):
+        return u, f, np.full(len(q), np.inf)
+    sc = _screen(obstacles)
+    dist = np.empty((len(q), len(obstacles)))
+    normal = np.zeros((len(q), len(obstacles), 2))
+    nc = obstacles.n_circles
+    if nc:
+        dist[:, :nc], normal[:, :nc] = sc.circles.nearest(q)
+    if obstacles.n_polygons:
+        rel = q[:, None, :] - sc.p_ref
+        bound = np.sqrt((rel * rel).sum(-1)) - sc.p_size  # (P, Q) <= the true distance
+        e, k = np.nonzero(bound <= params.rho0_m)
+        dist[:, nc:] = bound
+        if len(e):
+            d, n = _polygon_pairs(q[e], obstacles._a[k], obstacles._b[k])
+            dist[e, nc + k] = d
+            normal[e, nc + k] = n
+    u_rep, f_rep = _repulsion(dist, normal, to_goal, rho_g, params, improved)
+    return u + u_rep, f + f_rep, dist.min(-1)
+
+
+@dataclass(frozen=True)
+class _Screen:
+    circles: Obstacles
+    p_ref: np.ndarray
+    p_size: np.ndarray
+
+
+_SCREENS: weakref.WeakKeyDictionary[Obstacles, _Screen] = weakref.WeakKeyDictionary()
+
+
+def _screen(obstacles: Obstacles) -> _Screen:
+    """The circles alone and the polygons' bounding circles, once per obstacle set."""
+    sc = _SCREENS.get(obstacles)
+    if sc is None:
+        nc = obstacles.n_circles
+        sc = _Screen(Obstacles(obstacles.centers, obstacles.radii),
+                     obstacles.reference_points()[nc:], obstacles.size()[nc:])
+        _SCREENS[obstacles] = sc
+    return sc
+
+
+def _polygon_pairs(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance (E,) and outward normal (E, 2) of point p[i] to polygon i's edges
+    a[i] -> b[i] (E, M, 2): ``Obstacles.nearest`` for one polygon per point, same arithmetic."""
+    ab = b - a
+    len2 = np.maximum((ab * ab).sum(-1), 1e-12)
+    t = np.clip(((p[:, None, :] - a) * ab).sum(-1) / len2, 0.0, 1.0)
+    diff = p[:, None, :] - (a + t[..., None] * ab)
+    d2 = (diff * diff).sum(-1)
+    k = d2.argmin(axis=-1)
+    rows = np.arange(len(p))
+    best = diff[rows, k]
+    dist = np.sqrt(d2[rows, k])
+    py, px = p[:, None, 1], p[:, None, 0]
+    ay, by = a[..., 1], b[..., 1]
+    straddle = (ay > py) != (by > py)
+    denom = np.where(by != ay, by - ay, 1.0)
+    xcross = a[..., 0] + (py - ay) * (b[..., 0] - a[..., 0]) / denom
+    inside = (straddle & (px < xcross)).sum(-1) % 2 == 1
+    normal = _unit(best, dist) * np.where(inside, -1.0, 1.0)[:, None]
+    return np.where(inside, -dist, dist), normal
 
 
 # ---------------------------------------------------------------------- helpers

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .obstacles import Obstacles
-from .potential import ApfParams, field_at
+from .potential import ApfParams, swarm_field
+from .visibility import segments_clear
 
 __all__ = [
     "PsoParams",
@@ -190,11 +191,15 @@ def virtual_target_cost(
     field (potential (P,), force (P, 2)), e.g. the remembered minima. With ``sector`` =
     (start, width) in radians, a particle whose bearing from the minimum lies outside the free
     sector of step 3 is infeasible (step 4's intent made a constraint). -> (P,).
+
+    Scored with the screened ``potential.swarm_field`` and ``visibility.segments_clear``:
+    obstacles are evaluated only for the particles and sight lines their bounding circles
+    come near, which is what makes a swarm among many polygons cheap.
     """
     p = np.asarray(points, dtype=float)
     m = np.asarray(minimum, dtype=float)
     both = np.concatenate([p, m[None, :]])
-    u, f, clear = field_at(both, goal, obstacles, apf, improved=improved)
+    u, f, clear = swarm_field(both, goal, obstacles, apf, improved=improved)
     if extra_potential is not None:
         eu, ef = extra_potential(both)
         u, f = u + eu, f + ef
@@ -220,7 +225,7 @@ def virtual_target_cost(
         bearing = np.arctan2(-back[:, 1], -back[:, 0])
         bad |= np.mod(bearing - sector[0], 2.0 * np.pi) > sector[1]
     if line_of_sight and len(obstacles):
-        bad |= obstacles.segment_clearance(m, p) < margin_m
+        bad |= ~segments_clear(obstacles, np.broadcast_to(m, p.shape), p, margin_m)
     return np.where(bad, INFEASIBLE, val)
 
 

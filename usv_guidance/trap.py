@@ -6,6 +6,17 @@ or a vanishing force), step 2 with Eq. (14) (enclosure score and the 0.6 escalat
 them). Bearings are angles from north toward east, radians: a bearing b is the direction
 ``[cos b, sin b]`` in the [north, east] frame. Only obstacles that currently repel
 (boundary distance <= rho0) count, as in the paper.
+
+Two named readings of which bearings Eq. (14) sorts (``reading``):
+
+* ``"obstacles"`` (the paper's): one bearing per repelling obstacle, toward its nearest
+  boundary point. A vessel inside a cup made of one polygon sees one obstacle and scores 0.
+* ``"boundary"``: the bearings of the *repelling boundary*: the nearest point of each
+  repelling obstacle plus, for every polygon within rho0, the points of its boundary that are
+  themselves within rho0, sampled every ``rho0 / BOUNDARY_SAMPLES_PER_RHO0`` along each edge.
+  Circles contribute their nearest point only, so on the paper's point and circle obstacles
+  both readings agree (one obstacle 0, four at 90 degrees 0.75); inside a one-polygon cup the
+  walls around the vessel are seen and the score is the cup's angular enclosure.
 """
 
 from __future__ import annotations
@@ -17,9 +28,12 @@ import numpy as np
 
 from .obstacles import Obstacles
 
-__all__ = ["Sector", "is_trapped", "enclosure_score", "free_sector", "bearings"]
+__all__ = ["Sector", "is_trapped", "enclosure_score", "free_sector", "bearings", "READINGS",
+           "BOUNDARY_SAMPLES_PER_RHO0"]
 
 _TWO_PI = 2.0 * np.pi
+READINGS = ("obstacles", "boundary")
+BOUNDARY_SAMPLES_PER_RHO0 = 12  # 5 m at rho0 = 60 m: ~5 deg of bearing at the range limit
 
 
 @dataclass(frozen=True)
@@ -58,34 +72,47 @@ def is_trapped(
     return d < ratio * step_m
 
 
-def bearings(position: np.ndarray, obstacles: Obstacles, rho0: float) -> tuple[np.ndarray, ...]:
-    """Bearings of the repelling obstacles and their angular extents, as seen from position.
+def bearings(position: np.ndarray, obstacles: Obstacles, rho0: float, *,
+             reading: str = "obstacles") -> tuple[np.ndarray, ...]:
+    """Bearings of the repelling obstacles (or boundary) and their angular extents.
 
-    Returns ``(index (R,), bearing (R,), lo (R,), hi (R,))``: the obstacle indices with
-    boundary distance <= rho0, the bearing of each one's nearest boundary point, and the
-    extents of its tangent lines relative to that bearing (lo <= 0 <= hi, radians).
+    Returns ``(index (R,), bearing (R,), lo (R,), hi (R,))``: for each entry the obstacle
+    index, the bearing, and the extents of its tangent lines relative to that bearing
+    (lo <= 0 <= hi, radians). With ``reading="obstacles"`` one entry per obstacle with
+    boundary distance <= rho0, at its nearest boundary point; ``"boundary"`` adds the sampled
+    polygon boundary points within rho0 (extents 0: a point has no width).
     """
+    if reading not in READINGS:
+        raise ValueError(f"unknown enclosure reading {reading!r} (known: {READINGS})")
     q = np.asarray(position, dtype=float)
     dist, normal = obstacles.nearest(q)
     idx = np.flatnonzero(dist <= rho0)
     toward = -normal[idx]
     b = np.arctan2(toward[:, 1], toward[:, 0])
     lo, hi = _extents(q, obstacles, b, idx)
+    if reading == "boundary":
+        pi, pb = _boundary_samples(q, obstacles, idx[idx >= obstacles.n_circles], rho0)
+        z = np.zeros(len(pb))
+        idx, b, lo, hi = (np.concatenate([idx, pi]), np.concatenate([b, pb]),
+                          np.concatenate([lo, z]), np.concatenate([hi, z]))
     return idx, b, lo, hi
 
 
-def enclosure_score(position: np.ndarray, obstacles: Obstacles, rho0: float) -> float:
+def enclosure_score(position: np.ndarray, obstacles: Obstacles, rho0: float, *,
+                    reading: str = "obstacles") -> float:
     """Eq. (14): S = (2 pi - largest gap between sorted bearings) / (2 pi), in [0, 1).
 
-    position (2,). One repelling obstacle (or none) gives 0; four at 90 degrees give 0.75.
+    position (2,). One repelling obstacle (or none) gives 0; four at 90 degrees give 0.75
+    (in both readings, see the module docstring).
     """
-    _, b, _, _ = bearings(position, obstacles, rho0)
+    _, b, _, _ = bearings(position, obstacles, rho0, reading=reading)
     if len(b) < 2:
         return 0.0
     return float((_TWO_PI - _gaps(np.sort(b)).max()) / _TWO_PI)
 
 
-def free_sector(position: np.ndarray, obstacles: Obstacles, rho0: float) -> Sector:
+def free_sector(position: np.ndarray, obstacles: Obstacles, rho0: float, *,
+                reading: str = "obstacles") -> Sector:
     """Step 3: the sector between the tangent lines that bound the largest angular gap.
 
     The largest gap in Eq. (14) runs counter-clockwise from obstacle ``left`` to obstacle
@@ -94,7 +121,7 @@ def free_sector(position: np.ndarray, obstacles: Obstacles, rho0: float) -> Sect
     everything outside its shadow. When the tangents overlap (no line of sight through the
     gap) the sector falls back to the gap between the bearings themselves.
     """
-    idx, b, lo, hi = bearings(position, obstacles, rho0)
+    idx, b, lo, hi = bearings(position, obstacles, rho0, reading=reading)
     if len(b) == 0:
         return Sector(0.0, _TWO_PI, -1, -1, 0.0)
     order = np.argsort(b)
@@ -118,6 +145,29 @@ def _gaps(sorted_b: np.ndarray) -> np.ndarray:
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % _TWO_PI - np.pi
+
+
+def _boundary_samples(q: np.ndarray, obstacles: Obstacles, idx: np.ndarray,
+                      rho0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Polygon boundary points within rho0 of q: (obstacle index (S,), bearing (S,)).
+
+    idx are obstacle indices of polygons (>= n_circles); each edge is sampled at a common
+    count of points that spaces the longest edge at most rho0 / BOUNDARY_SAMPLES_PER_RHO0.
+    """
+    if not len(idx):
+        return np.zeros(0, dtype=int), np.zeros(0)
+    a = obstacles._a[idx - obstacles.n_circles]  # (R, M, 2), padding edges have length 0
+    e = obstacles._b[idx - obstacles.n_circles] - a
+    longest = float(np.sqrt((e * e).sum(-1)).max())
+    n = max(1, int(np.ceil(longest * BOUNDARY_SAMPLES_PER_RHO0 / rho0)))
+    t = np.arange(n) / n
+    pts = a[:, :, None, :] + t[:, None] * e[:, :, None, :]  # (R, M, n, 2)
+    rel = pts - q
+    d2 = (rel * rel).sum(-1)
+    keep = (d2 <= rho0 * rho0) & (d2 > 0.0)
+    owner = np.broadcast_to(idx[:, None, None], keep.shape)[keep]
+    rel = rel[keep]
+    return owner, np.arctan2(rel[:, 1], rel[:, 0])
 
 
 def _extents(

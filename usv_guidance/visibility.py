@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -50,7 +51,8 @@ import numpy as np
 
 from .obstacles import Obstacles, _point_segment_dist, _segment_segment_dist
 
-__all__ = ["OptimalPath", "VisibilityGraph", "shortest_path", "inflated_outlines"]
+__all__ = ["OptimalPath", "VisibilityGraph", "shortest_path", "inflated_outlines",
+           "segments_clear"]
 
 # Nodes are pushed this much (relative and absolute) beyond the tangent radius so that the edges
 # between neighbouring nodes pass the clearance check despite rounding (~1e-10 m at 1 km).
@@ -250,16 +252,22 @@ class VisibilityGraph:
 
 
 class _Blockers:
-    """The obstacles that may block edges inside one search ellipse, for a vectorised test."""
+    """A subset of obstacles (``near``) that may block segments, for a vectorised test."""
 
-    def __init__(self, graph: VisibilityGraph, near: np.ndarray) -> None:
-        obs = graph.obstacles
-        nc = graph._nc
-        self.clearance = graph.clearance
+    def __init__(self, graph: VisibilityGraph | Obstacles, near: np.ndarray | None = None
+                 ) -> None:
+        if isinstance(graph, VisibilityGraph):
+            obs, ref, size, self.clearance = graph.obstacles, graph._ref, graph._size, (
+                graph.clearance)
+        else:
+            obs, ref, size, self.clearance = graph, graph.reference_points(), graph.size(), 0.0
+        nc = obs.n_circles
+        if near is None:
+            near = np.ones(len(obs), dtype=bool)
         ci = np.flatnonzero(near[:nc])
         self.centers, self.radii = obs.centers[ci], obs.radii[ci]
         pi = np.flatnonzero(near[nc:])
-        self.p_ref, self.p_size = graph._ref[nc + pi], graph._size[nc + pi]
+        self.p_ref, self.p_size = ref[nc + pi], size[nc + pi]
         self.p_a, self.p_b = obs._a[pi], obs._b[pi]
 
     def points_clear(self, p: np.ndarray) -> np.ndarray:
@@ -300,6 +308,24 @@ class _Blockers:
                 bad[e[sd < lim]] = True
                 ok &= ~bad
         return ok
+
+
+_BLOCKERS: weakref.WeakKeyDictionary[Obstacles, _Blockers] = weakref.WeakKeyDictionary()
+
+
+def segments_clear(obstacles: Obstacles, a: np.ndarray, b: np.ndarray, need: float
+                   ) -> np.ndarray:
+    """(E,) whether each segment a -> b (E, 2) keeps clearance >= ``need`` (to 1e-8 m).
+
+    ``Obstacles.segment_clearance(a, b) >= need`` for segments whose ends lie outside every
+    obstacle, computed with the bounding-circle screen: polygons only for the segments that
+    come near them. The screen is built once per obstacle set.
+    """
+    blk = _BLOCKERS.get(obstacles)
+    if blk is None:
+        blk = _BLOCKERS[obstacles] = _Blockers(obstacles)
+    return blk.free(np.asarray(a, dtype=float).reshape(-1, 2),
+                    np.asarray(b, dtype=float).reshape(-1, 2), need)
 
 
 def shortest_path(

@@ -10,6 +10,8 @@ planner:
   # (plain APF stalls in both paper cases; the improved planner escapes and reaches the goal).
   step_m: 5.0                # kinematic step per iteration, m: ~250 steps over the 1.27 km case
   goal_tolerance_m: 5.0      # reached within one step of the goal
+  max_turn_deg: 60.0         # improved only: largest commanded heading change per step, degrees (a boat at
+                             # 2 m/s covers a 5 m step in 2.5 s; ~25 deg/s yaw rate); 180 = no limit (the paper)
   apf:
     k_att: 1.0               # attraction gain K_att (Eq. 1-2): U_att ~ 1e5 at 450 m, the scale Eq. 15 divides by
     k_rep: 6.0               # improved repulsion gain (Eq. 8-11): balances attraction ~15 m off a 20 m circle mid-route
@@ -21,6 +23,8 @@ planner:
     displacement_ratio: 3.0  # step 1: trapped when moved < 3 x step over those 4 (free motion covers 4 x step)
     force_epsilon: 1.0e-9    # step 1: |F| below this counts as the zero-force trap
     severe_enclosure: 0.6    # step 2: Eq. 14 score above this is "severely enclosed" (the paper's 0.6)
+    enclosure_reading: boundary # Eq. 14 bearings: "obstacles" (paper: one per repelling obstacle, so a one-polygon
+                             # cup scores 0) or "boundary" (plus polygon boundary points within rho0; same on circles)
   pso:
     particles: 30            # swarm size in an ordinary trap
     iterations: 40           # iterations in an ordinary trap
@@ -78,6 +82,7 @@ planner:
   run:
     max_steps: 4000          # offline step budget: 20 km of travel
     no_progress_steps: 600   # offline run stops after this many steps without getting closer
+    nominal_speed_mps: 2.0   # offline event times: t = step index x step_m / this (the boat's cruise, m/s)
 
 service:
   # --- who is who on the link
