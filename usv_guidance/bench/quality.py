@@ -210,6 +210,7 @@ class Summary:
     successes: int
     collisions: int
     cases_with_collisions: int
+    path_median_m: float
     ratio_median: float
     ratio_p90: float
     ratio_max: float
@@ -250,6 +251,7 @@ def _summary(suite: str, planner: str, rows: list[CaseResult]) -> Summary:
         successes=len(ok),
         collisions=sum(r.collisions for r in feas),
         cases_with_collisions=sum(r.collisions > 0 for r in feas),
+        path_median_m=med([r.path_length_m for r in ok]),
         ratio_median=med(ratios),
         ratio_p90=float(np.percentile(ratios, 90)) if len(ratios) else math.nan,
         ratio_max=float(ratios.max()) if len(ratios) else math.nan,

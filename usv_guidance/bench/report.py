@@ -308,7 +308,8 @@ def _quality_section(part: dict[str, Any], plots: _Plots) -> list[str]:
         "Dijkstra on heapq), cross-checked in the tests against closed forms and against "
         "extremitypathfinder on the same outlines. Ratios are over successful cases only; a run "
         "stops within the goal tolerance, so a ratio can sit a fraction of a percent under 1. "
-        "Heading change counts every step's turn; per 100 m divides by the path length.", "",
+        "Path length and ratio are over successful cases; heading change counts every step's "
+        "turn, per 100 m divides it by the path length.", "",
     ]
     if q.get("paper_random_limit"):
         lines += [f"`improved-paper` (the paper's method alone) runs on the first "
@@ -318,12 +319,14 @@ def _quality_section(part: dict[str, Any], plots: _Plots) -> list[str]:
         rows = [r for r in q["summary"] if r["suite"] == suite]
         lines += [f"### {_SUITE_TITLES[suite].capitalize()}", ""]
         lines += _table(
-            ["planner", "cases", "success", "collisions (cases)", "ratio median / p90 / max",
+            ["planner", "cases", "success", "collisions (cases)", "path (median)",
+             "ratio median / p90 / max",
              "heading sum (median)", "per 100 m", "max turn", "final error", "escapes (ok)",
              "time / case", "time / step"],
             [[r["planner"], str(r["cases"]) + (f" (+{r['infeasible']} infeasible)"
                                                if r["infeasible"] else ""),
               _pct(r["success_rate"]), f"{r['collisions']} ({r['cases_with_collisions']})",
+              _f(r.get("path_median_m"), 0, " m"),
               f"{_f(r['ratio_median'], 3)} / {_f(r['ratio_p90'], 3)} / {_f(r['ratio_max'], 2)}",
               _f(r["heading_sum_median_deg"], 0, "°"), _f(r["heading_per_100m_median_deg"], 0,
                                                            "°"),
@@ -417,14 +420,15 @@ def _plot_paths(ax: Any, ex: dict[str, Any]) -> None:
 def _speed_section(part: dict[str, Any], plots: _Plots) -> list[str]:
     s = part["data"]
     lines = ["## 2. Speed", "", "### Planner step time", "",
-             f"`improved` stepped {s['step_count']} times along its own path through seeded "
-             "fields of small obstacles (2-6 m, so even 1000 leave the water mostly free), "
-             "timing each `Planner.step` call. Steps that ran a swarm search are counted apart "
-             "(\"search steps\"); the plain columns are the steps that did not.", ""]
+             f"`improved` stepped up to {s['step_count']} times along its own path through "
+             "seeded fields of small obstacles (2-6 m, so even 1000 leave the water mostly "
+             "free), timing each `Planner.step` call, stopping early after 5 swarm searches or "
+             "30 s per field. Steps that ran a swarm search are counted apart (\"search "
+             "steps\"); the plain columns are the steps that did not.", ""]
     lines += _table(
-        ["obstacles", "of which polygons", "median", "p99", "search steps", "search median",
-         "p99 of all steps"],
-        [[str(r["obstacles"]), str(r["polygons"]), _f(r["median_us"], 1, " us"),
+        ["obstacles", "of which polygons", "steps", "median", "p99", "search steps",
+         "search median", "p99 of all steps"],
+        [[str(r["obstacles"]), str(r["polygons"]), str(r["steps"]), _f(r["median_us"], 1, " us"),
           _f(r["p99_us"], 1, " us"), str(r["search_steps"]),
           _f(None if r["search_median_us"] is None else r["search_median_us"] / 1e3, 1, " ms"),
           _f(r["all_p99_us"] / 1e3, 2, " ms")] for r in s["steps"]])

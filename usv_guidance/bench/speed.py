@@ -132,15 +132,22 @@ def step_field(n: int, seed: int, *, polygon_share: float = 0.0) -> Obstacles:
 
 
 def time_steps(config: PlannerConfig, obstacles: Obstacles, *, steps: int = 300,
-               seed: int = 0) -> StepTiming:
-    """Step the improved planner from (0, 0) toward (900, 900), timing every call."""
+               seed: int = 0, max_searches: int = 5, budget_s: float = 30.0) -> StepTiming:
+    """Step the improved planner from (0, 0) toward (900, 900), timing every call.
+
+    Stops early after ``max_searches`` swarm searches or ``budget_s`` of wall time: at 1000
+    obstacles one search takes seconds, and searches are timed on their own elsewhere.
+    """
     goal = np.array([900.0, 900.0])
     planner = make_planner("improved", config, obstacles, goal, seed=seed)
     q = np.zeros(2)
     planner.step(q)  # warm-up: first-call allocations are not a steady-state step
     plain: list[int] = []
     search: list[int] = []
+    deadline = time.perf_counter() + budget_s
     for _ in range(steps):
+        if len(search) >= max_searches or time.perf_counter() > deadline:
+            break
         t0 = time.perf_counter_ns()
         res = planner.step(q)
         dt = time.perf_counter_ns() - t0
