@@ -34,7 +34,8 @@ from ..metrics import collisions as count_collisions
 from ..scenario import Scenario
 from .quality import path_metrics, scenario_config
 
-__all__ = ["LoopResult", "fly", "resample", "max_deviation", "bench_part"]
+__all__ = ["LoopResult", "fly", "idle_realtime_factor", "resample", "max_deviation",
+           "bench_part"]
 
 _RANDOM_SUBSET = 6  # random fields flown in the full bench (the quick bench flies none)
 
@@ -87,6 +88,38 @@ def _mock_main(sc: Scenario, sim_cfg: Any, seed: int, speedup: float, conn: Any)
         track = np.array([[s.n_m, s.e_m] for s in sitl.truth.track]).reshape(-1, 2)
         conn.send({"track": track, "contacts": len(sitl.truth.collisions), "sim_s": sitl.t_s,
                    "wall_s": sitl.wall_s})
+
+
+def _idle_main(sc: Scenario, sim_cfg: Any, sim_s: float, conn: Any) -> None:
+    """Spawned: the mock alone, no client, as fast as it goes for ``sim_s``; send sim/wall."""
+    from ..sim.server import MockSitl
+
+    sitl = MockSitl(sc, sim_cfg, speedup=0.0, endpoints=["udpin:127.0.0.1:0"],
+                    wait_for_peer=False, duration_s=sim_s)
+    t0 = time.monotonic()
+    sitl.start()
+    sitl.wait(600.0)
+    wall = time.monotonic() - t0
+    sitl.stop()
+    conn.send((sitl.t_s, wall))
+
+
+def idle_realtime_factor(sc: Scenario, config: Config, *, sim_s: float = 300.0) -> float:
+    """The mock's real-time factor with no client at all (its own stepping cost alone)."""
+    ctx = multiprocessing.get_context("spawn")
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=_idle_main, args=(sc, config.sim, sim_s, child),
+                       name="usv-bench-mock-idle", daemon=True)
+    proc.start()
+    try:
+        if not parent.poll(120.0):
+            raise RuntimeError("the idle mock SITL did not finish within 120 s")
+        sim, wall = parent.recv()
+    finally:
+        proc.join(10.0)
+        if proc.is_alive():
+            proc.terminate()
+    return sim / wall if wall > 0 else math.nan
 
 
 # ---------------------------------------------------------------------- the service side
@@ -294,6 +327,9 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
     if progress:
         progress(f"{lat_case.name} at 1x for {lat_s:.0f} s (latency)")
     lat = fly(lat_case, config, planner=planner, speedup=1.0, seed=seed, timeout_s=lat_s)
+    if progress:
+        progress("the mock alone, no client (real-time factor)")
+    idle = idle_realtime_factor(lat_case, config, sim_s=100.0 if quick else 300.0)
     svc = config.service
     return {
         "planner": planner,
@@ -314,6 +350,6 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
                     "setpoints_sent": lat.setpoints_sent,
                     "fast": {**_stats(fast_send), "plan": _stats(fast_plan)}},
         "realtime_factor": {"median": float(np.median(rtf)), "min": float(np.min(rtf)),
-                            "runs": len(rtf)},
+                            "runs": len(rtf), "idle": idle},
         "examples": examples,
     }

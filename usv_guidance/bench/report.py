@@ -64,7 +64,11 @@ def machine_info() -> dict[str, Any]:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:
         usable = os.cpu_count() or 1
-    info = {"cpu": cpu, "cores": os.cpu_count(), "usable_cores": usable,
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = []
+    info = {"cpu": cpu, "cores": os.cpu_count(), "usable_cores": usable, "loadavg": load,
             "os": f"{platform.system()} {platform.release()}",
             "python": platform.python_version(), "numpy": np.__version__}
     for mod in ("pyswarms", "extremitypathfinder", "matplotlib"):
@@ -275,10 +279,12 @@ def _header(parts: dict[str, dict[str, Any]]) -> list[str]:
         f"extremitypathfinder {m['extremitypathfinder']}. The machine is shared, so timings "
         "carry noise from other work on it.", "",
     ]
-    lines += _table(["part", "command", "commit", "finished (UTC)", "took", "quick"], [
+    lines += _table(["part", "command", "commit", "finished (UTC)", "took", "quick",
+                     "load average at the end (1/5/15 min)"], [
         [name, f"`{p['meta']['command']}`",
          p["meta"]["commit"] + (" (uncommitted edits)" if p["meta"]["dirty"] else ""),
-         p["meta"]["finished"], f"{p['meta']['duration_s']:.0f} s", _f(p["meta"]["quick"])]
+         p["meta"]["finished"], f"{p['meta']['duration_s']:.0f} s", _f(p["meta"]["quick"]),
+         " / ".join(str(x) for x in p["meta"]["machine"].get("loadavg", []))]
         for name, p in parts.items()])
     return lines
 
@@ -529,8 +535,9 @@ def _loop_section(part: dict[str, Any], plots: _Plots) -> list[str]:
               "speedup 0 the mock floods the service with telemetry at its full rate (a stress "
               "case), and those flights include the ticks that ran a swarm search.", "",
               f"**Mock SITL real-time factor** (sim seconds per wall second, as fast as "
-              f"possible): median {rtf['median']:.0f}x, min {rtf['min']:.0f}x over "
-              f"{rtf['runs']} runs.", ""]
+              f"possible): median {rtf['median']:.0f}x, min {rtf['min']:.0f}x over the "
+              f"{rtf['runs']} flights above, serving the service; "
+              f"{_f(rtf.get('idle'), 0, 'x')} alone with no client.", ""]
     for name, ex in c.get("examples", {}).items():
         lines += plots.add(f"loop_{name}.png", f"`{name}`: sim truth against the offline plan",
                            lambda ax, ex=ex: _plot_paths(ax, ex), size=(6.5, 6.5))
@@ -608,7 +615,14 @@ def _why(g: Goal, parts: dict[str, dict[str, Any]]) -> str:
                 f"{c.get('step_m', '?')} m of travel the real-time run has few ticks, so its "
                 "p99 is close to its maximum.")
     if g.name.startswith("mock SITL") and c:
-        return "The mock's own stepping cost bounds how fast it can run while serving a client."
+        rtf = c["realtime_factor"]
+        machine = parts["closed-loop"]["meta"]["machine"]
+        load = machine.get("loadavg", [])
+        return (f"Alone, with no client, the mock ran at {_f(rtf.get('idle'), 0, 'x')}; "
+                f"serving the service (which shares the {machine['usable_cores']} cores) it "
+                f"ran at {rtf['median']:.0f}x. The load average "
+                f"at the end of the part was {' / '.join(str(x) for x in load)}: other work on "
+                "this shared machine competes for the same cores.")
     if g.name.startswith("PSO") and s:
         share = max(p["objective_ms"] / p["ours_ms"] for p in s["pso"])
         bound = max(p["pyswarms_equal_ms"] / p["objective_ms"] for p in s["pso"])
