@@ -13,6 +13,7 @@ from usv_guidance.potential import (
     field_at,
     repulsive_force,
     repulsive_potential,
+    swarm_field,
     total_force,
     total_potential,
 )
@@ -132,3 +133,19 @@ def test_point_field_equals_field_at(improved: bool) -> None:
             assert clear == pytest.approx(float(clear2))
     u, f, clear = PointField(Obstacles())(np.zeros(2), GOAL, PARAMS, improved=improved)
     assert clear == np.inf and f.tolist() == [900.0, 900.0]
+
+
+@pytest.mark.parametrize("improved", [True, False])
+@pytest.mark.parametrize("obstacles", [CIRCLES, SQUARE, MIXED], ids=["circles", "square", "mixed"])
+def test_swarm_field_equals_field_at(obstacles: Obstacles, improved: bool) -> None:
+    """The PSO's screened field: potential and force bit for bit, clearance exact below rho0
+    and never above the true clearance."""
+    pts = np.random.default_rng(5).uniform(250.0, 650.0, size=(400, 2))
+    u0, f0, c0 = field_at(pts, GOAL, obstacles, PARAMS, improved=improved)
+    u1, f1, c1 = swarm_field(pts, GOAL, obstacles, PARAMS, improved=improved)
+    np.testing.assert_array_equal(u1, u0)
+    np.testing.assert_array_equal(f1, f0)
+    near = c0 < PARAMS.rho0_m
+    assert near.any() and (~near).any()
+    np.testing.assert_array_equal(c1[near], c0[near])
+    assert (c1 <= c0).all()

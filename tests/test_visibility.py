@@ -13,7 +13,7 @@ import pytest
 
 from usv_guidance.obstacles import Obstacles
 from usv_guidance.suites import random_field
-from usv_guidance.visibility import VisibilityGraph, shortest_path
+from usv_guidance.visibility import VisibilityGraph, segments_clear, shortest_path
 
 
 def _wall() -> Obstacles:
@@ -61,3 +61,18 @@ def test_enclosed_goal_is_infeasible_and_the_bound_stops_early() -> None:
     capped = shortest_path(obs, (300.0, 0.0), (0.0, 0.0), clearance_m=2.0, sides=8,
                            max_expansions=5)
     assert not capped.feasible and capped.edges < full.edges
+
+
+def test_segments_clear_agrees_with_segment_clearance() -> None:
+    sc = random_field(11)  # circles and polygons
+    rng = np.random.default_rng(2)
+    a = rng.uniform(0.0, 900.0, size=(600, 2))
+    b = a + rng.uniform(-150.0, 150.0, size=(600, 2))
+    ok = (sc.obstacles.clearance(a) > 0) & (sc.obstacles.clearance(b) > 0)
+    a, b = a[ok], b[ok]
+    for need in (0.0, 2.0, 8.0):
+        clear = sc.obstacles.segment_clearance(a, b)
+        decided = np.abs(clear - need) > 1e-6
+        got = segments_clear(sc.obstacles, a, b, need)
+        np.testing.assert_array_equal(got[decided], (clear >= need)[decided])
+        assert got.any() and (~got).any()

@@ -205,9 +205,17 @@ def swarm_field(
     if not len(obstacles):
         return u, f, np.full(len(q), np.inf)
     sc = _screen(obstacles)
+    nc = obstacles.n_circles
+    if not obstacles.n_polygons:
+        # Circles only (the paper's obstacles): Obstacles.nearest's arithmetic, without the
+        # empty polygon half.
+        diff = q[:, None, :] - obstacles.centers
+        norm = np.sqrt((diff * diff).sum(-1))
+        dist = norm - obstacles.radii
+        u_rep, f_rep = _repulsion(dist, _unit(diff, norm), to_goal, rho_g, params, improved)
+        return u + u_rep, f + f_rep, dist.min(-1)
     dist = np.empty((len(q), len(obstacles)))
     normal = np.zeros((len(q), len(obstacles), 2))
-    nc = obstacles.n_circles
     if nc:
         dist[:, :nc], normal[:, :nc] = sc.circles.nearest(q)
     if obstacles.n_polygons:

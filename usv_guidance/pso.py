@@ -119,12 +119,17 @@ def minimize(
         c1 = params.c1_start + (params.c1_end - params.c1_start) * frac
         c2 = params.c2_start + (params.c2_end - params.c2_start) * frac
         r = rng.random((2, n, 1))
-        v = w * v + c1 * r[0] * (pbest - x) + c2 * r[1] * (gbest - x)  # Eq. (12)
-        v = np.clip(v, -vmax, vmax)
+        # Eq. (12), in place: w v + c1 r1 (pbest - x) + c2 r2 (gbest - x), clamped to vmax.
+        v *= w
+        v += c1 * r[0] * (pbest - x)
+        v += c2 * r[1] * (gbest - x)
+        np.minimum(v, vmax, out=v)
+        np.maximum(v, -vmax, out=v)
         x = _clip_disc(x + v, center, radius)  # Eq. (13)
         val = objective(x)
         better = val < pval
-        pbest[better], pval[better] = x[better], val[better]
+        np.copyto(pbest, x, where=better[:, None])
+        np.copyto(pval, val, where=better)
         g = int(pval.argmin())
         done = it + 1
         if pval[g] < gval - params.tolerance * max(1.0, abs(gval)):
@@ -230,7 +235,13 @@ def virtual_target_cost(
 
 
 def _clip_disc(x: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
+    """x (P, 2) with the points outside the disc moved radially onto its edge."""
     rel = x - center
-    r = np.sqrt((rel * rel).sum(-1, keepdims=True))
-    scale = np.where(r > radius, radius / np.maximum(r, 1e-12), 1.0)
-    return center + rel * scale
+    r = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+    out = r > radius
+    if not out.any():
+        return x
+    rel[out] *= (radius / r[out])[:, None]
+    x = x.copy()
+    x[out] = center + rel[out]
+    return x
