@@ -323,7 +323,7 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
             examples[sc.name] = _example(res, sc, config, planner, seed)
     # Latency at real time on the collinear case, for a bounded stretch of the flight.
     lat_case = next(sc for sc in papers if sc.name == "collinear")
-    lat_s = 30.0 if quick else 120.0
+    lat_s = 20.0 if quick else 120.0
     if progress:
         progress(f"{lat_case.name} at 1x for {lat_s:.0f} s (latency)")
     lat = fly(lat_case, config, planner=planner, speedup=1.0, seed=seed, timeout_s=lat_s)
