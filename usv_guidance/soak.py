@@ -605,6 +605,7 @@ LOSSY = {**DETOUR_SERVICE, "command_retries": 8}
 FAULT_CASES: list[tuple[str, FaultSpec, dict[str, Any]]] = [
     ("clean link", FaultSpec(), {}),
     ("loss 30 %", FaultSpec(loss=0.3), {"service": LOSSY, "seed": 2}),
+    ("loss 30 %, default command_retries", FaultSpec(loss=0.3), {"seed": 2}),
     ("latency 300 +- 100 ms", FaultSpec(latency_ms=300, jitter_ms=100), {}),
     ("duplicate + reorder 20 %", FaultSpec(duplicate=0.2, reorder=0.2), {}),
     ("corrupt 20 %", FaultSpec(corrupt=0.2), {}),
@@ -729,6 +730,8 @@ def main(argv: list[str] | None = None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         doc = {
             "faults": spec.describe(),
+            "outcome": report.outcome,
+            "reason": report.reason,
             "speedup": args.speedup,
             "seed": args.seed,
             "log_bytes": logs,
