@@ -609,8 +609,9 @@ def _why(g: Goal, parts: dict[str, dict[str, Any]]) -> str:
     c = parts.get("closed-loop", {}).get("data")
     if g.name.startswith("service loop latency") and c:
         lat = c["latency"]
-        return (f"The first planning tick took {_f(lat['first_ms'], 1)} ms (the planner's cold "
-                f"start); after it the p99 is {_f(lat['p99_after_first_ms'], 2)} ms over "
+        return (f"The first planning tick, which comes straight after the service's start-up "
+                f"sequence (GUIDED, arming, mission start), took {_f(lat['first_ms'], 1)} ms; "
+                f"after it the p99 is {_f(lat['p99_after_first_ms'], 2)} ms over "
                 f"{lat['samples'] - 1} ticks. With one planning tick per "
                 f"{c.get('step_m', '?')} m of travel the real-time run has few ticks, so its "
                 "p99 is close to its maximum.")
