@@ -41,7 +41,7 @@ class TruthSample:
     mode: str  # Rover mode name (HOLD, GUIDED, ...)
     armed: bool
     collision: bool  # hull touched an obstacle since the previous sample
-    clearance_m: float  # hull edge to nearest obstacle (inf when there are none)
+    clearance_m: float  # hull edge to nearest obstacle; inf when none (null in JSONL, inf in CSV)
 
 
 TRACK_FIELDS = tuple(f.name for f in dataclasses.fields(TruthSample))
