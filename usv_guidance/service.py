@@ -1,7 +1,7 @@
 """The guidance service: one asyncio TaskGroup that steers the boat with the planner.
 
 ``GuidanceService(config, planner_config, backend, mission=..., ...)``; ``await svc.run()``
-returns a :class:`RunReport`. The TaskGroup owns five named loops:
+returns a :class:`RunReport`. The TaskGroup owns six named loops:
 
 * ``usv-guidance.receive``: the backend's receive loop (telemetry into the vehicle tracker);
 * ``usv-guidance.heartbeat``: HEARTBEAT at ``heartbeat_rate_hz`` as MAV_TYPE_ONBOARD_CONTROLLER;
@@ -11,6 +11,8 @@ returns a :class:`RunReport`. The TaskGroup owns five named loops:
   in one position interval, and turns the step into the current setpoint;
 * ``usv-guidance.setpoint``: the supervisor and the stream. At ``setpoint_rate_hz`` it checks
   the safety rules and, while they allow, sends the current setpoint;
+* ``usv-guidance.speed``: sends the speed the plan loop wants (DO_CHANGE_SPEED), so a command
+  waiting on a lossy link never holds up planning;
 * ``usv-guidance.events``: writes records (escape events, mode changes, staleness, legs) to the
   JSON Lines log, and sends escapes to the GCS as STATUSTEXT (+ NAMED_VALUE_FLOAT ``ENCL``).
 
@@ -91,7 +93,7 @@ class ServiceConfig:
     lookahead_m: float = _f(8.0, 0.5, 500.0)
     cruise_speed_m_s: float = _f(2.0, 0.1, 20.0, exclusive=True)
     max_speed_m_s: float = _f(3.0, 0.1, 20.0, exclusive=True)
-    obstacle_margin_m: float = _f(2.0, 0.0, 100.0)
+    obstacle_margin_m: float = _f(3.0, 0.0, 100.0)
     slow_zone_m: float = _f(15.0, 0.0, 1000.0, exclusive=True)
     min_speed_m_s: float = _f(0.75, 0.1, 20.0, exclusive=True)
     geofence_radius_m: float = _f(0.0, 0.0, 100000.0, help="0 = off; around the EKF origin")
@@ -284,6 +286,8 @@ class GuidanceService:
         self._geofence = Geofence()
         self._start_time = 0.0
         self._speed_sent: float | None = None  # the last DO_CHANGE_SPEED the autopilot took
+        self._speed_want: float | None = None  # what _pace asks for
+        self._speed_changed = asyncio.Event()
         self._speed_cmd = min(config.cruise_speed_m_s, config.max_speed_m_s)
         backend.on_change = self._on_change
 
@@ -311,6 +315,7 @@ class GuidanceService:
             "events": self._guard(self._event_loop),
             "plan": self._guard(self._plan_loop),
             "setpoint": self._guard(self._setpoint_loop),
+            "speed": self._guard(self._speed_loop),
         }
         async with asyncio.TaskGroup() as tg:
             tasks = {
@@ -523,16 +528,15 @@ class GuidanceService:
                 continue
             self._set_target(self._make_setpoint(pos, step, mission.goals[leg], s.heading_deg))
             if self._target is not None and self.streaming:
-                await self._pace(pos)
+                self._pace(pos)
 
-    async def _pace(self, pos: np.ndarray) -> None:
+    def _pace(self, pos: np.ndarray) -> None:
         """Slow down near obstacles: a boat turns inside a smaller circle at a lower speed.
 
         The speed ramps from the cruise speed, ``slow_zone_m`` out from the carrot margin, down
-        to ``min_speed_m_s`` at the margin; DO_CHANGE_SPEED goes out when the wanted speed
-        moves by a quarter m/s (Rover applies a change at most every 500 ms anyway). The first
-        one is sent once a position target drives the boat: Rover refuses DO_CHANGE_SPEED in
-        its GUIDED loiter sub-mode.
+        to ``min_speed_m_s`` at the margin, in quarter m/s; the speed loop sends it (never the
+        plan loop, which must not wait on a lossy link). The first one follows the first
+        position target: Rover refuses DO_CHANGE_SPEED in its GUIDED loiter sub-mode.
         """
         cfg = self.config
         cruise = min(cfg.cruise_speed_m_s, cfg.max_speed_m_s)
@@ -540,14 +544,24 @@ class GuidanceService:
         frac = min(max((clear - cfg.obstacle_margin_m) / cfg.slow_zone_m, 0.0), 1.0)
         want = min(cfg.min_speed_m_s, cruise) + frac * max(cruise - cfg.min_speed_m_s, 0.0)
         want = round(want * 4.0) / 4.0 or cfg.min_speed_m_s
-        if self._speed_sent is not None and abs(want - self._speed_sent) < 0.25 - 1e-9:
-            return
-        try:
-            await self.backend.set_speed(want)
-        except CommandRejected as exc:
-            log.debug("speed %s refused: %s", want, exc)
-            return
-        self._speed_sent = self._speed_cmd = want
+        if want != self._speed_want:
+            self._speed_want = want
+            self._speed_changed.set()
+
+    async def _speed_loop(self) -> None:
+        """Send the latest wanted speed (DO_CHANGE_SPEED); a newer wish replaces a pending one."""
+        while True:
+            await self._speed_changed.wait()
+            self._speed_changed.clear()
+            want = self._speed_want
+            if want is None or want == self._speed_sent or not self.streaming:
+                continue
+            try:
+                await self.backend.set_speed(want)
+            except CommandRejected as exc:
+                log.debug("speed %s refused: %s", want, exc)
+                continue
+            self._speed_sent = self._speed_cmd = want
 
     def _set_target(self, sp: Setpoint | None) -> None:
         """Make ``sp`` the streamed setpoint and send it at once (None keeps the old one)."""
@@ -755,9 +769,10 @@ class GuidanceService:
         was_flying = self._flying
         self._flying = False
         self._target = None
-        for name in ("plan", "setpoint"):
+        for name in ("plan", "setpoint", "speed"):
             tasks[name].cancel()
-        await asyncio.gather(tasks["plan"], tasks["setpoint"], return_exceptions=True)
+        await asyncio.gather(tasks["plan"], tasks["setpoint"], tasks["speed"],
+                             return_exceptions=True)
         try:
             async with asyncio.timeout(self.config.shutdown_timeout_s):
                 if (was_flying and self.report.outcome == "stopped"

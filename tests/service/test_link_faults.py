@@ -37,6 +37,7 @@ def _fly_through(session, scenario, spec: FaultSpec, speedup: float) -> dict:
 ], ids=["loss30", "dup-corrupt", "latency-reorder"])
 def test_mission_completes_through_a_bad_link(tmp_path, short_mission, spec, speedup) -> None:
     r = _fly_through(make_session(tmp_path, short_mission), short_mission, spec, speedup)
-    assert r["reached"] and r["collisions"] == 0, (r["service_outcome"], r["reason"])
+    assert r["reached"] and r["collisions"] == 0, (r["service_outcome"], r["reason"],
+                                                   r["collision_events"], r["final_error"])
     if spec.corrupt:
         assert r["counters"]["bad"] + r["counters"]["garbage_bytes"] > 0

@@ -151,15 +151,15 @@ def test_tlog_is_pymavlinks_format(tmp_path) -> None:
             t.write(AP.encode(hb(mode)))
     assert [p[0] for p in read_tlog(path)] == [1_700_000_000_250_000] * 2
     mlog = mavutil.mavlink_connection(str(path))
-    modes = []
-    while (m := mlog.recv_match(type="HEARTBEAT")) is not None:
-        modes.append(m.custom_mode)
+    try:
+        modes = []
+        while (m := mlog.recv_match(type="HEARTBEAT")) is not None:
+            modes.append(m.custom_mode)
+        stamp = float(mlog.timestamp)
+    finally:
+        mlog.close()
     assert modes == [4, 15]
-    assert abs(m_time(mlog) - 1_700_000_000.25) < 1e-3
-
-
-def m_time(mlog) -> float:
-    return float(mlog.timestamp)
+    assert abs(stamp - 1_700_000_000.25) < 1e-3
 
 
 # ---------------------------------------------------------------------- missions

@@ -40,7 +40,7 @@ _STREAMS = (mavlink.MAV_DATA_STREAM_POSITION, mavlink.MAV_DATA_STREAM_EXTRA1,
 
 
 # The least wall time a command waits for its ACK, whatever the service clock says.
-_MIN_WALL_WAIT_S = 0.05
+_MIN_WALL_WAIT_S = 0.02
 
 
 def _result_name(code: int) -> str:
@@ -227,6 +227,13 @@ class PymavlinkBackend(VehicleBackend):
             if ack.result == mavlink.MAV_RESULT_ACCEPTED:
                 return
             raise CommandRejected(name, _result_name(ack.result))
+        if confirm is not None:  # every ACK lost? the next heartbeats may still show it done
+            for _ in range(3):
+                if confirm():
+                    return
+                await self.expect(lambda m: m.get_type() == "HEARTBEAT", self.command_timeout_s)
+            if confirm():
+                return
         raise CommandRejected(name, "TIMEOUT", f"no COMMAND_ACK after {self.command_retries} tries")
 
     async def set_mode(self, mode: int) -> None:

@@ -61,6 +61,8 @@ planner:
     minima_gain: 3.0         # bump slope ~ 3 x the attraction that made the minimum
     minima_sigma_m: 40.0     # bump width, m: a fraction of rho0 so it does not block passages
     line_of_sight: true      # improvement: the target must be visible from the minimum
+    target_beyond_release: true # improvement: no target within the release distance of the minimum (it would be
+                             # "reached" at once: on u_trap such a target wasted the first escape)
     redetect: true           # a trap while heading for the target fails the escape and re-plans (off: measured worse)
     boundary_fallback: true  # improvement: a repeat trap (the swarm's target did not get out) falls back to ...
     fallback: visibility     # ... the shortest route on the known map (visibility graph; median path 1.06 x optimum
@@ -103,7 +105,7 @@ service:
   cruise_speed_m_s: 2.0       # DO_CHANGE_SPEED sent once flying; Rover WP_SPEED default 2
   max_speed_m_s: 3.0          # hard cap on any commanded speed
   # --- safety
-  obstacle_margin_m: 2.0      # no carrot segment within this of an obstacle: hull 1 m + tracking
+  obstacle_margin_m: 3.0      # no carrot segment within this of an obstacle: hull 1 m + 2 m tracking
   slow_zone_m: 15.0           # speed ramps down over this band outside the margin (tighter turns)
   min_speed_m_s: 0.75         # speed at the margin: slow enough to turn inside ~1 m
   geofence_radius_m: 0.0      # 0 = off; else setpoints stay within this of the EKF origin
