@@ -423,7 +423,7 @@ async def soak(
     """
     sc = scenario(LOOP)
     cfg = load_config()
-    svc_cfg = replace(cfg.service, **{**DETOUR_SERVICE, "command_retries": 8})
+    svc_cfg = replace(cfg.service, **DETOUR_SERVICE)
     planner_cfg = replace_nested(cfg.planner, sc.planner_overrides, source=sc.source, key="planner")
     up = FaultModel(spec, seed=2 * seed)
     down = FaultModel(replace(spec, reboots=()), seed=2 * seed + 1)
@@ -600,19 +600,17 @@ def _free_udp_port() -> int:
 
 
 # ------------------------------------------------------------------------------ the fault table
-LOSSY = {**DETOUR_SERVICE, "command_retries": 8}
 # (name, spec, fly() keywords): the flights of tests/reliability/test_link_faults.py.
 FAULT_CASES: list[tuple[str, FaultSpec, dict[str, Any]]] = [
     ("clean link", FaultSpec(), {}),
-    ("loss 30 %", FaultSpec(loss=0.3), {"service": LOSSY, "seed": 2}),
-    ("loss 30 %, default command_retries", FaultSpec(loss=0.3), {"seed": 2}),
+    ("loss 30 %", FaultSpec(loss=0.3), {"seed": 2}),
     ("latency 300 +- 100 ms", FaultSpec(latency_ms=300, jitter_ms=100), {}),
     ("duplicate + reorder 20 %", FaultSpec(duplicate=0.2, reorder=0.2), {}),
     ("corrupt 20 %", FaultSpec(corrupt=0.2), {}),
     (
         "all at once",
         FaultSpec(loss=0.3, latency_ms=300, jitter_ms=100, duplicate=0.1, reorder=0.1, corrupt=0.1),
-        {"service": LOSSY, "seed": 2},
+        {"seed": 2},
     ),
     (
         "5 s outage at 12 s",

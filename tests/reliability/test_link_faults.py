@@ -5,10 +5,8 @@ Each test flies :data:`usv_guidance.soak.DETOUR` (two obstacles on and beside th
 the mock at 20x real time and a fault relay on both directions of the UDP link, with the fault
 times in sim seconds. The figures of these flights are in docs/reliability.md.
 
-Two settings differ from the defaults, for reasons the report gives: the obstacle margins are
-wider (with the defaults the boat grazes these obstacles on a perfect link), and on a lossy
-link ``command_retries`` is 8 (with the default 3, a 30 % loss each way makes a command and
-its ACK fail three times in a row often enough to abort the start).
+One setting differs from the defaults, for the reason the report gives: the obstacle margins
+are wider (with the defaults the boat can hit these obstacles even on a perfect link).
 """
 
 from __future__ import annotations
@@ -18,7 +16,7 @@ import asyncio
 import pytest
 
 from usv_guidance.faults import FaultSpec
-from usv_guidance.soak import DETOUR_SERVICE, LOSSY, SHORT, Flight, fly
+from usv_guidance.soak import DETOUR_SERVICE, SHORT, Flight, fly
 
 pytestmark = pytest.mark.slow  # 5-25 s of wall time each
 
@@ -57,15 +55,16 @@ def test_mission_completes_through_a_bad_link(spec: FaultSpec) -> None:
 
 
 def test_mission_completes_with_30_percent_loss() -> None:
-    f = _fly(FaultSpec(loss=0.3), service=LOSSY, seed=2)
+    f = _fly(FaultSpec(loss=0.3), seed=2)
     _completed_clean(f)
     assert 0.2 < f.down.stats.lost / f.down.stats.packets < 0.4
 
 
 def test_all_faults_at_once() -> None:
-    spec = FaultSpec(loss=0.3, latency_ms=300, jitter_ms=100, duplicate=0.1, reorder=0.1,
-                     corrupt=0.1)
-    _completed_clean(_fly(spec, service=LOSSY, seed=2))
+    spec = FaultSpec(
+        loss=0.3, latency_ms=300, jitter_ms=100, duplicate=0.1, reorder=0.1, corrupt=0.1
+    )
+    _completed_clean(_fly(spec, seed=2))
 
 
 def test_burst_outage_stops_streaming_then_resumes() -> None:
@@ -77,8 +76,12 @@ def test_burst_outage_stops_streaming_then_resumes() -> None:
     clock: the mock runs at only 4x here, with a 1 s timeout, so that the stop falls inside
     the 5 s (4 s of sim time after the outage begins)."""
     start, duration = 12.0, 5.0
-    f = _fly(FaultSpec(outages=((start, duration),)), data=SHORT, speedup=4.0,
-             service={**DETOUR_SERVICE, "stale_timeout_s": 1.0})
+    f = _fly(
+        FaultSpec(outages=((start, duration),)),
+        data=SHORT,
+        speedup=4.0,
+        service={**DETOUR_SERVICE, "stale_timeout_s": 1.0},
+    )
     _completed_clean(f)
     stale = f.of_type("telemetry_stale")
     fresh = f.of_type("telemetry_fresh")
