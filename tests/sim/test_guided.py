@@ -113,6 +113,7 @@ def test_targets_ignored_outside_guided():
     ap, gcs = make()
     gcs.mode(HOLD)
     gcs.arm()
+    gcs.run(0.1)  # past the boot announcements (EKF origin set)
     gcs.clear()
     gcs.local(POS_ONLY, x=50)
     gcs.local(VEL_ONLY, vx=2)

@@ -90,7 +90,9 @@ def test_default_streams_one_hertz_and_contents():
     for kind in ("HEARTBEAT", "SYS_STATUS", "GPS_RAW_INT", "GLOBAL_POSITION_INT",
                  "LOCAL_POSITION_NED", "ATTITUDE", "VFR_HUD", "MISSION_CURRENT", "SYSTEM_TIME"):
         assert got[kind] == 10, kind
-    assert "HOME_POSITION" not in got and "POSITION_TARGET_LOCAL_NED" not in got
+    # HOME_POSITION and GPS_GLOBAL_ORIGIN are events (once, when the EKF origin is set)
+    assert got["HOME_POSITION"] == 1 and got["GPS_GLOBAL_ORIGIN"] == 1
+    assert "POSITION_TARGET_LOCAL_NED" not in got
     gp = gcs.take("GLOBAL_POSITION_INT")[-1]
     assert gp.time_boot_ms == 9000 and gp.lat == round(O.lat * 1e7) and gp.alt == 584000
     ss = gcs.take("SYS_STATUS")[-1]
@@ -149,10 +151,14 @@ def test_no_local_position_before_the_ekf_has_an_origin():
     ap, gcs = make(position_ready_s=3.0)
     got = counts(gcs.run(2.5))
     assert "LOCAL_POSITION_NED" not in got and got["GLOBAL_POSITION_INT"] == 3
+    assert "GPS_GLOBAL_ORIGIN" not in got and "HOME_POSITION" not in got
     gcs.mode(GUIDED)
     gcs.local(POS_ONLY, x=10)  # needs the origin: dropped
     assert ap.guided.sub == "stop"
-    assert "LOCAL_POSITION_NED" in counts(gcs.run(2.0))
+    got = gcs.run(2.0)
+    assert "LOCAL_POSITION_NED" in counts(got) and counts(got)["GPS_GLOBAL_ORIGIN"] == 1
+    assert [m.text for m in got if m.get_type() == "STATUSTEXT"] == [
+        "EKF3 IMU0 origin set", "EKF3 IMU0 is using GPS"]
 
 
 # ---------------------------------------------------------------------- mission protocol
@@ -277,7 +283,7 @@ def test_auto_mission_passes_waypoints_and_stops_in_auto():
     got = run_auto(gcs, [(3, 16, 0, 0, *e7(30, 0)), (3, 178, 1, 3.0, 0, 0),
                          (3, 16, 0, 0, *e7(30, 30)), (3, 31337, 0, 0, 0, 0)])
     assert [m.seq for m in got if m.get_type() == "MISSION_ITEM_REACHED"] == [1, 3]
-    texts = [m.text for m in got if m.get_type() == "STATUSTEXT"]
+    texts = [m.text for m in got if m.get_type() == "STATUSTEXT" and "EKF3" not in m.text]
     assert texts[0] == "Reached waypoint #1"
     assert "speed: 3.0 m/s" in texts and "Skipping invalid cmd #31337" in texts
     assert texts[-1] == "Mission Complete"
@@ -298,7 +304,7 @@ def test_auto_loiter_time_and_done_behaviour_loiter():
     ap, gcs = make()
     gcs.send(mav.MAVLink_param_set_message(1, 1, b"MIS_DONE_BEHAVE", 1, 2))
     got = run_auto(gcs, [(3, 16, 4, 0, *e7(20, 0))])
-    texts = [m.text for m in got if m.get_type() == "STATUSTEXT"]
+    texts = [m.text for m in got if m.get_type() == "STATUSTEXT" and "EKF3" not in m.text]
     assert texts == ["Reached waypoint #1. Loiter for 4 seconds", "Mission Complete"]
     assert [m.seq for m in got if m.get_type() == "MISSION_ITEM_REACHED"] == [1]
     when = {st.text: st.t_us for st in ap.statustexts}  # reached comes after the loiter time

@@ -152,6 +152,7 @@ class Autopilot:
         self.boots = 1
         self._booting_until_us = 0  # silent while a reboot is in progress
         self._boot_pending = False  # the boot's channel reset has not run yet
+        self._origin_announced = False  # GPS_GLOBAL_ORIGIN/HOME_POSITION sent at EKF origin
         self._reboots_at: list[int] = []
         self.tick = 0
         self.mode = MANUAL  # INITIAL_MODE 0
@@ -266,6 +267,8 @@ class Autopilot:
         else:
             if self._boot_pending:
                 self._booted()
+            if not self._origin_announced and self.position_ready:
+                self._announce_origin()
             for link, reply in self.mission.update(self.t_us):
                 self._links[link].out.append(reply)
             self._telemetry()
@@ -313,11 +316,21 @@ class Autopilot:
         self._fs_bits = self._fs_triggered = 0
         self._booting_until_us = self.t_us + int(boot_s * 1e6)
         self._boot_pending = True
+        self._origin_announced = False
         self.boot_us = self._booting_until_us
         self._position_ready_us = self.boot_us + int(
             self.config.autopilot.position_ready_s * 1e6)
         self.boots += 1
         log.info("autopilot reboot at %.2f s sim time (boot %d)", self.t_us / 1e6, self.boots)
+
+    def _announce_origin(self) -> None:
+        """The EKF got its origin and home was set: AP_AHRS sends GPS_GLOBAL_ORIGIN and
+        HOME_POSITION to every channel, and EKF3 says so."""
+        self._origin_announced = True
+        self.send_text(INFO, "EKF3 IMU0 origin set")
+        self.send_text(INFO, "EKF3 IMU0 is using GPS")
+        self.broadcast(telemetry.gps_global_origin(self))
+        self.broadcast(telemetry.home_position(self))
 
     def _booted(self) -> None:
         """The first tick after a boot: fresh channels at their default stream rates."""
