@@ -466,7 +466,10 @@ def parse_outage(text: str, *, key: str = "--outage") -> tuple[float, float]:
 
 
 def add_fault_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the link-fault options (the same on ``usv-guidance sim`` and the relay)."""
+    """Add the link-fault options (the same on ``usv-guidance sim`` and the relay).
+
+    Reboots are not a link fault: ``usv-guidance sim`` has its own ``--reboot-at``, which
+    :func:`fault_spec_from_args` picks up when the parser has it."""
     g = parser.add_argument_group("link faults (each direction, seeded by --seed)")
     g.add_argument(
         "--loss",
@@ -507,14 +510,10 @@ def add_fault_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="START:DURATION",
         help="drop everything for DURATION s from START s (repeatable)",
     )
-    g.add_argument(
-        "--reboot-at",
-        action="append",
-        type=float,
-        default=[],
-        metavar="T",
-        help="the autopilot reboots at T s (repeatable; the mock SITL only)",
-    )
+
+
+# FaultSpec field -> the option that sets it, for error messages.
+_OPTION = {"outages": "--outage", "reboots": "--reboot-at"}
 
 
 def fault_spec_from_args(args: argparse.Namespace) -> FaultSpec:
@@ -528,12 +527,13 @@ def fault_spec_from_args(args: argparse.Namespace) -> FaultSpec:
             reorder=args.reorder,
             corrupt=args.corrupt,
             outages=tuple(parse_outage(o) for o in args.outage),
-            reboots=tuple(args.reboot_at),
+            reboots=tuple(getattr(args, "reboot_at", None) or ()),
         )
     except ConfigError as exc:
         if exc.source != "<faults>":
             raise
-        raise ConfigError("<cli>", "--" + exc.key.replace("_", "-"), exc.reason) from None
+        option = _OPTION.get(exc.key, "--" + exc.key.replace("_", "-"))
+        raise ConfigError("<cli>", option, exc.reason) from None
 
 
 def models_for(spec: FaultSpec, seed: int) -> tuple[FaultModel, FaultModel]:

@@ -171,22 +171,21 @@ def test_cli_options() -> None:
                 "60:5",
                 "--outage",
                 "200:1",
-                "--reboot-at",
-                "120",
             ]
         )
     )
     assert spec == FaultSpec(
-        loss=0.3,
-        latency_ms=300,
-        jitter_ms=100,
-        outages=((60.0, 5.0), (200.0, 1.0)),
-        reboots=(120.0,),
+        loss=0.3, latency_ms=300, jitter_ms=100, outages=((60.0, 5.0), (200.0, 1.0))
     )
     assert "loss 30%" in spec.describe() and "outage 60s+5s" in spec.describe()
     with pytest.raises(ConfigError) as info:
         fault_spec_from_args(_parse(["--loss", "2"]))
     assert info.value.key == "--loss" and info.value.source == "<cli>"
+    # a parser that also has the sim's --reboot-at passes it on
+    parser = argparse.ArgumentParser()
+    add_fault_arguments(parser)
+    parser.add_argument("--reboot-at", action="append", type=float, default=[])
+    assert fault_spec_from_args(parser.parse_args(["--reboot-at", "120"])).reboots == (120.0,)
     for bad in ("5", "a:b", "-1:5", "1:0"):
         with pytest.raises(ConfigError):
             parse_outage(bad)
