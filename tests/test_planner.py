@@ -178,7 +178,7 @@ def test_paper_variant_differs_only_in_named_options() -> None:
     assert p.config == replace(
         CFG,
         escape=replace(CFG.escape, remember_minima=False, line_of_sight=False,
-                       boundary_fallback=False),
+                       boundary_fallback=False, target_beyond_release=False),
         safety=replace(CFG.safety, enabled=False),
         pso=replace(CFG.pso, weights=replace(CFG.pso.weights, w_g=0.0)),
         max_turn_deg=180.0,

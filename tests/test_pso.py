@@ -125,6 +125,12 @@ class TestCost:
         assert self.cost(behind)[0] < INFEASIBLE
         assert self.cost(behind, line_of_sight=True)[0] == INFEASIBLE
 
+    def test_target_within_release_distance_is_infeasible(self) -> None:
+        near, far = [[75.0, -8.0]], [[75.0, -12.0]]
+        assert self.cost(near)[0] < INFEASIBLE
+        assert self.cost(near, min_distance_m=10.0)[0] == INFEASIBLE
+        assert self.cost(far, min_distance_m=10.0)[0] == self.cost(far)[0]
+
     def test_shape(self) -> None:
         pts = np.random.default_rng(0).uniform(-200, 200, (17, 2))
         before = pts.copy()

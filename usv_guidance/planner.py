@@ -5,10 +5,13 @@ potential field method" (Ship Science and Technology 48(4)). ``improved`` is the
 the improved repulsion of Eq. (8)-(11) and, in a local minimum, the PSO virtual target of
 section 2.2-2.3 (steps 1-9, Eq. (12)-(15)), with named improvements on by default: a potential
 bump on each escaped minimum (``escape.remember_minima``), targets visible from the minimum
-(``escape.line_of_sight``), a fallback when a trap repeats where the swarm's target failed
-(``escape.boundary_fallback``: the visibility-graph route on the known map, or tangent-bug
-boundary following, ``escape.fallback``) and a step that never enters an obstacle
-(``safety.enabled``); ``improved-paper`` switches them off and is the paper's behaviour.
+(``escape.line_of_sight``) and beyond the release distance (``escape.target_beyond_release``),
+a fallback when a trap repeats where the swarm's target failed (``escape.boundary_fallback``:
+the visibility-graph route on the known map, or tangent-bug boundary following,
+``escape.fallback``), a step that never enters an obstacle (``safety.enabled``), a commanded
+turn of at most ``max_turn_deg`` per step, and Eq. (14) read on the repelling boundary
+(``trap.enclosure_reading: boundary``); ``improved-paper`` switches them off and is the paper's
+behaviour.
 ``traditional`` is the plain APF of Eq. (1)-(7), which honestly stalls in the paper's traps.
 ``sa`` is the APF with a simulated-annealing escape after the paper's ref. [14] (Zhao et al.
 2022).
@@ -81,6 +84,7 @@ class EscapeParams:
     minima_gain: float = field(default=3.0, metadata={"min": 0.0})
     minima_sigma_m: float = field(default=40.0, metadata={"min": 0.0, "min_exclusive": True})
     line_of_sight: bool = True
+    target_beyond_release: bool = True
     redetect: bool = True
     boundary_fallback: bool = True
     fallback: str = field(default="visibility", metadata={"choices": ("boundary", "visibility")})
@@ -208,7 +212,7 @@ def make_planner(
         cfg = replace(
             config,
             escape=replace(config.escape, remember_minima=False, line_of_sight=False,
-                           boundary_fallback=False),
+                           boundary_fallback=False, target_beyond_release=False),
             safety=replace(config.safety, enabled=False),
             pso=replace(config.pso, weights=replace(config.pso.weights, w_g=0.0)),
             max_turn_deg=180.0,
@@ -593,6 +597,7 @@ class ImprovedPlanner(Planner):
         margin = cfg.safety.margin_m if cfg.safety.enabled else 0.0
         extra = self._minima_field if len(self._minima) else None
         local = _within(self.obstacles, q, radius + cfg.apf.rho0_m)
+        reach = max(cfg.escape.release_distance_m, cfg.step_m)  # step 9's "reached"
 
         def objective(points: np.ndarray) -> np.ndarray:
             return virtual_target_cost(
@@ -600,6 +605,7 @@ class ImprovedPlanner(Planner):
                 improved=self.improved, extra_potential=extra, margin_m=margin,
                 line_of_sight=cfg.escape.line_of_sight,
                 sector=(sector.start, sector.width) if pso.sector_constraint else None,
+                min_distance_m=reach if cfg.escape.target_beyond_release else 0.0,
             )
 
         res = minimize(objective, swarm, q, radius, iters, pso, self.rng)

@@ -184,6 +184,7 @@ def virtual_target_cost(
     margin_m: float = 0.0,
     line_of_sight: bool = False,
     sector: tuple[float, float] | None = None,
+    min_distance_m: float = 0.0,
 ) -> np.ndarray:
     """Eq. (15): val = w_p U_p/1e5 + w_d (d/rho0 - 1.5)^2 - w_a (1 - cos theta) - lambda.
 
@@ -195,7 +196,9 @@ def virtual_target_cost(
     detour length via the particle (another improvement). ``extra_potential`` adds a
     field (potential (P,), force (P, 2)), e.g. the remembered minima. With ``sector`` =
     (start, width) in radians, a particle whose bearing from the minimum lies outside the free
-    sector of step 3 is infeasible (step 4's intent made a constraint). -> (P,).
+    sector of step 3 is infeasible (step 4's intent made a constraint). A particle within
+    ``min_distance_m`` of the minimum is infeasible (a target the release rule would call
+    reached at once is no escape). -> (P,).
 
     Scored with the screened ``potential.swarm_field`` and ``visibility.segments_clear``:
     obstacles are evaluated only for the particles and sight lines their bounding circles
@@ -226,6 +229,8 @@ def virtual_target_cost(
         via = d_cur + np.sqrt((ahead * ahead).sum(-1)) - float(np.hypot(*(goal - m)))
         val = val + weights.w_g * via / apf.rho0_m
     bad = clear[:-1] < margin_m
+    if min_distance_m > 0.0:
+        bad |= d_cur <= min_distance_m
     if sector is not None:
         bearing = np.arctan2(-back[:, 1], -back[:, 0])
         bad |= np.mod(bearing - sector[0], 2.0 * np.pi) > sector[1]
