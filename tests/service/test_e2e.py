@@ -199,6 +199,43 @@ async def _gcs_upload(port: int, origin, waypoints, fence_polygon) -> None:
         link.close()
 
 
+def test_run_flies_the_autopilots_mission_on_guided_and_keeps_running(tmp_path):
+    """``run`` without a mission file: the operator's GUIDED starts the uploaded mission; at
+    its end the boat is held and the service waits for the next GUIDED until it is stopped."""
+    import asyncio
+
+    from usv_guidance.scenario import parse_scenario
+
+    from .conftest import free_udp_port
+
+    waypoints = [(40.0, 0.0), (40.0, 30.0)]
+    sc = parse_scenario({"name": "run", "start": [0, 0], "goals": [list(w) for w in waypoints],
+                         "origin": {"lat": -35.363262, "lon": 149.165237}}, source="<run>")
+    port = free_udp_port()
+    tasks, done_at = [], []
+
+    def hook(sitl, svc):
+        far = [(90.0, 90.0), (95.0, 90.0), (95.0, 95.0)]  # a fence far from the route
+        tasks.append(asyncio.ensure_future(_gcs_upload(port, sc.origin, waypoints, far)))
+
+        def stop_later(ap):
+            if svc.report.legs_reached == 2 and not done_at:
+                done_at.append(ap.t_us / 1e6)
+            if done_at and ap.t_us / 1e6 > done_at[0] + 20:
+                svc.request_stop("test over")
+
+        sitl.autopilot.hooks.append(stop_later)
+
+    session = make_session(tmp_path, sc, fly_given_mission=False)
+    r = fly(session, sc, sitl_hook=hook, extra_endpoints=(f"udpin:127.0.0.1:{port}",),
+            one_shot=False)
+    kinds = [e["type"] for e in read_events(r["log"]["events"])]
+    assert kinds.count("waiting") >= 2  # before the mission, and after it for the next one
+    assert kinds.index("mission_complete") < len(kinds) - 1 - kinds[::-1].index("waiting")
+    assert r["service_outcome"] == "stopped" and r["legs_reached"] == 2
+    assert r["collisions"] == 0
+
+
 def test_mission_and_fence_uploaded_by_a_gcs_are_flown_around_the_exclusion_zone(tmp_path):
     import asyncio
 

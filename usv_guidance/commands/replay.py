@@ -104,14 +104,16 @@ def _free_udp_port() -> int:
 async def replay(session: Session, scenario: Any, *, speedup: float = 0.0,
                  max_sim_s: float | None = None, on_record: Any = None,
                  sitl_hook: Any = None, extra_endpoints: tuple[str, ...] = (),
-                 service_port: int | None = None, mock_endpoint: str | None = None
-                 ) -> dict[str, Any]:
+                 service_port: int | None = None, mock_endpoint: str | None = None,
+                 one_shot: bool = True) -> dict[str, Any]:
     """Fly ``scenario`` on a mock SITL in this event loop; the truth report as a dict.
 
     ``sitl_hook(sitl, service)`` (tests) is called once both exist, from the mock's task;
     ``extra_endpoints`` are further mock links (a GCS), after the service's. A test that puts a
     relay (e.g. :class:`usv_guidance.faults.FaultProxy`) between the two gives the service's
     ``service_port`` and the mock's ``mock_endpoint`` (default: straight to the service).
+    ``one_shot=False`` runs the service as ``run`` does (it keeps waiting for the next GUIDED;
+    the caller's hook ends it with ``service.request_stop``).
     """
     from ..endpoint import parse_endpoint
     from ..sim.server import MockSitl
@@ -136,8 +138,8 @@ async def replay(session: Session, scenario: Any, *, speedup: float = 0.0,
         await sitl.run()
 
     wall0 = time.perf_counter()
-    report, paths = await fly(session, endpoint=endpoint, one_shot=True, set_guided=True,
-                              arm=True, on_record=on_record, beside=beside)
+    report, paths = await fly(session, endpoint=endpoint, one_shot=one_shot,
+                              set_guided=one_shot, arm=True, on_record=on_record, beside=beside)
     wall = time.perf_counter() - wall0
     sitl = holder.get("sitl")
     if sitl is None:  # pragma: no cover - the mock task never ran
