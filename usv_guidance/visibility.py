@@ -30,8 +30,9 @@ Search (what makes a query cheap enough for a control tick):
   for the whole obstacle set. If the path found is no longer than L it is the global optimum;
   otherwise (or when none is found) L doubles, until the ellipse holds every node.
 * **Edge cache.** Node-to-node verdicts depend on the obstacles only, so a
-  :class:`VisibilityGraph` built once per obstacle set keeps them across queries; a new query
-  tests only the edges of its start and goal and of nodes it expands for the first time.
+  :class:`VisibilityGraph` built once per obstacle set keeps them across queries (up to
+  16 MiB, then it starts over); a new query tests only the edges of its start and goal and
+  of nodes it expands for the first time.
 * **Vectorised clearance test.** One expansion tests all its candidate edges at once: circles
   exactly by centre-to-segment distance (E x C), polygons first screened by their bounding
   circles and then the surviving (edge, polygon) pairs by segment-to-edge distance.
@@ -62,6 +63,9 @@ _TOL = 1e-8
 # fails the check, even when the requested clearance is zero.
 _MIN_CLEARANCE = 1e-6
 _GROW = 2.0  # ellipse major-axis growth factor between search rounds
+# The edge cache holds two bools per (expanded node, node); past this many bytes it starts over,
+# so a long mission on a large map cannot grow it without bound (8000 nodes: ~1000 rows).
+_CACHE_BYTES = 16 * 2**20
 
 
 @dataclass(frozen=True)
@@ -232,6 +236,9 @@ class VisibilityGraph:
         tan &= self._tangent(np.full(len(cand), i), rel) & (cand != i)
         tested = self._tested.get(i)
         if tested is None:
+            if 2 * len(self.nodes) * (len(self._tested) + 1) > _CACHE_BYTES:
+                self._tested.clear()
+                self._ok.clear()
             tested = self._tested[i] = np.zeros(len(self.nodes), dtype=bool)
             self._ok[i] = np.zeros(len(self.nodes), dtype=bool)
         ok_all = self._ok[i]
