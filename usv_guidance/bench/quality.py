@@ -270,9 +270,6 @@ def _summary(suite: str, planner: str, rows: list[CaseResult]) -> Summary:
 
 # ---------------------------------------------------------------------- the bench part
 QUALITY_PLANNERS = ("improved", "improved-paper", "traditional", "sa")
-# improved-paper (the paper's method alone) re-escapes until its step budget in most random
-# fields, ~5 s a case: the full bench gives it this many random fields, not all of them.
-PAPER_RANDOM_LIMIT = 40
 EXAMPLES = ("collinear", "u_trap", "cup_poly_d180", "ring_S0.68_gap88m")
 
 
@@ -284,10 +281,8 @@ def bench_part(config: PlannerConfig, *, quick: bool = False, mapper: Mapper = m
     scs = {name: suite_mod.get_suite(name, quick=quick) for name in ("paper", "traps", "random")}
     flat = [(name, sc) for name, group in scs.items() for sc in group]
     optima = optimal_lengths([sc for _, sc in flat], clearance_for(config), mapper=mapper)
-    random_rank = {sc.name: i for i, sc in enumerate(scs["random"])}
     jobs = [Job(name, sc, p, config, seed, opt)
-            for (name, sc), opt in zip(flat, optima, strict=True) for p in planners
-            if not (p == "improved-paper" and random_rank.get(sc.name, -1) >= PAPER_RANDOM_LIMIT)]
+            for (name, sc), opt in zip(flat, optima, strict=True) for p in planners]
     cases = list(mapper(evaluate, jobs))
     examples = {sc.name: example_paths(sc, planners, config, seed=seed)
                 for _, sc in flat if sc.name in EXAMPLES}
@@ -295,7 +290,6 @@ def bench_part(config: PlannerConfig, *, quick: bool = False, mapper: Mapper = m
         "suites": {k: [s.name for s in v] for k, v in scs.items()},
         "planners": list(planners),
         "clearance_m": clearance_for(config),
-        "paper_random_limit": None if quick else PAPER_RANDOM_LIMIT,
         "cases": [c.to_dict() for c in cases],
         "summary": [asdict(s) for s in summarize(cases)],
         "examples": examples,
