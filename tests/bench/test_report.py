@@ -1,0 +1,60 @@
+"""The report's goal verdicts on synthetic results (met, missed and by how much)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from usv_guidance.bench import report
+
+
+def _summary(suite: str, planner: str, rate: float, ratio: float, collisions: int = 0) -> dict:
+    return {"suite": suite, "planner": planner, "success_rate": rate, "ratio_median": ratio,
+            "collisions": collisions, "cases": 10, "escapes": 3, "heading_per_100m_median_deg": 9}
+
+
+def _parts(rate: float, ratio: float, pso: float, step_us: float) -> dict:
+    q = {"summary": [_summary("random", "improved", rate, ratio),
+                     _summary("traps", "improved", 1.0, 1.05),
+                     _summary("traps", "traditional", 0.2, 1.0)],
+         "cases": [], "clearance_m": 2.0}
+    s = {"pso": [{"size": "default", "ratio_equal": pso}],
+         "steps": [{"obstacles": 100, "polygons": 0, "median_us": step_us}]}
+    return {"quality": {"data": q}, "speed": {"data": s}}
+
+
+def _by_name(goals: list) -> dict:
+    return {g.name.split()[0] + " " + g.name.split()[1]: g for g in goals}
+
+
+def test_goals_met() -> None:
+    g = _by_name(report.goals(_parts(0.99, 1.05, 3.5, 40.0)))
+    assert g["improved success"].met and g["improved median"].met
+    assert g["traditional visibly"].met
+    assert g["PSO >="].met and g["median planner"].met
+    assert g["service loop"].met is None  # the closed loop did not run
+
+
+def test_goals_missed_say_by_how_much() -> None:
+    g = _by_name(report.goals(_parts(0.90, 1.20, 1.5, 60.0)))
+    assert not g["improved success"].met and "8.0 %" in g["improved success"].gap
+    assert not g["improved median"].met and "12.0 %" in g["improved median"].gap
+    assert not g["PSO >="].met and "1.50x short" in g["PSO >="].gap
+    assert not g["median planner"].met and "10.0 us" in g["median planner"].gap
+
+
+def test_collisions_alone_miss_the_success_goal() -> None:
+    parts = _parts(1.0, 1.0, 4.0, 10.0)
+    parts["quality"]["data"]["summary"][0]["collisions"] = 3
+    g = _by_name(report.goals(parts))
+    assert not g["improved success"].met and "3 colliding" in g["improved success"].gap
+
+
+def test_jsonable_turns_nan_into_null() -> None:
+    assert report.jsonable({"a": math.nan, "b": [1.0, math.inf]}) == {"a": None, "b": [1.0, None]}
+
+
+def test_render_with_no_parts(tmp_path: Path) -> None:
+    out = report.write_report(tmp_path / "b.md", tmp_path / "bench")
+    text = out.read_text()
+    assert "No bench part has been run yet" in text and "not measured" in text
