@@ -254,3 +254,30 @@ def test_a_mission_file_is_moved_into_the_autopilots_frame() -> None:
     assert moved.goals == pytest.approx(np.array([[90.0, 20.0]]), abs=0.01)
     assert moved.obstacles.centers == pytest.approx(np.array([[40.0, 20.0]]), abs=0.01)
     assert Mission("n", m.goals).in_frame((0.0, 0.0)).goals is m.goals  # no origin: as is
+
+
+def test_backend_states_is_an_async_generator_of_the_latest_state() -> None:
+    from usv_guidance.backends.pymavlink import PymavlinkBackend
+    from usv_guidance.endpoint import parse_endpoint
+    from usv_guidance.vehicle import WallClock
+
+    async def go() -> list:
+        be = PymavlinkBackend(parse_endpoint("udpin:127.0.0.1:0"), clock=WallClock())
+        seen = []
+
+        async def consume() -> None:
+            async for state in be.states():
+                seen.append(state.mode)
+                if len(seen) == 2:
+                    return
+
+        task = asyncio.ensure_future(consume())
+        await asyncio.sleep(0)
+        be.dispatch(hb(RoverMode.MANUAL))
+        await asyncio.sleep(0)
+        be.dispatch(hb(RoverMode.GUIDED))
+        await asyncio.wait_for(task, 2)
+        assert be._subscribers == []  # released in the generator's finally
+        return seen
+
+    assert asyncio.run(go()) == [RoverMode.MANUAL, RoverMode.GUIDED]

@@ -9,9 +9,10 @@ raise :class:`CommandRejected` (MAV_RESULT name, or TIMEOUT) otherwise.
 
 from __future__ import annotations
 
+import asyncio
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -63,14 +64,32 @@ class VehicleBackend(ABC):
         self.tracker = tracker
         self.on_change: ChangeCallback | None = None
         self.setpoints_sent = 0
+        self._subscribers: list[asyncio.Event] = []
 
     @property
     def state(self) -> VehicleState:
         return self.tracker.state
 
     def _changed(self, changed: frozenset[str]) -> None:
-        if changed and self.on_change is not None:
+        if not changed:
+            return
+        if self.on_change is not None:
             self.on_change(changed, self.tracker.state)
+        for ready in self._subscribers:
+            ready.set()
+
+    async def states(self) -> AsyncIterator[VehicleState]:
+        """Each new vehicle state, as an async generator (latest value: a slow consumer skips
+        states, it never queues them); the subscription ends when the loop is left."""
+        ready = asyncio.Event()
+        self._subscribers.append(ready)
+        try:
+            while True:
+                await ready.wait()
+                ready.clear()
+                yield self.tracker.state
+        finally:
+            self._subscribers.remove(ready)
 
     async def __aenter__(self) -> VehicleBackend:
         await self.open()
