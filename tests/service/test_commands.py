@@ -139,3 +139,15 @@ def _operator_arms_and_selects_guided(port: int) -> None:
             if any(m.command == cmd and m.result == 0 for m in acks):
                 commands.pop(0)
         assert not commands, f"the mock did not accept {commands}"
+
+
+def test_a_link_that_cannot_open_is_exit_1_and_leaves_no_logs(tmp_path, capsys) -> None:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        rc = main(["run", "--connect", f"udpin:127.0.0.1:{port}", "--log-dir",
+                   str(tmp_path / "logs")])
+    assert rc == 1 and "cannot open" in capsys.readouterr().err
+    assert not (tmp_path / "logs").exists()

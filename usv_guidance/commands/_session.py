@@ -139,16 +139,18 @@ async def fly(
     on_record: Callable[[dict[str, Any]], None] | None = None,
     beside: Callable[[Any, GuidanceService], Awaitable[None]] | None = None,
 ) -> tuple[RunReport, RunPaths]:
-    """Open the logs and the link, run the service to its end, close everything.
+    """Open the link, then the logs, run the service to its end, close everything.
 
-    ``beside(backend, service)`` runs as a sibling task once the link is open, for the length of the
-    flight (``replay`` runs its mock SITL there).
+    The link opens first, so a connection string that cannot be opened leaves no log files.
+    ``beside(backend, service)`` runs as a sibling task once the link is open, for the length
+    of the flight (``replay`` runs its mock SITL there).
     """
-    paths, events, tlog = open_logs(session)
     clock = make_clock(session)
-    try:
-        backend = make_backend(session, endpoint, clock, tlog)
-        async with backend:
+    backend = make_backend(session, endpoint, clock, None)
+    async with backend:
+        paths, events, tlog = open_logs(session)
+        backend.tlog = tlog
+        try:
             svc = GuidanceService(session.config.service, session.planner_config, backend,
                                   mission=session.mission, planner_name=session.planner,
                                   seed=session.seed, events=events, one_shot=one_shot,
@@ -164,10 +166,10 @@ async def fly(
                         side.cancel()
                         with contextlib.suppress(asyncio.CancelledError):
                             await side
-    finally:
-        events.close()
-        if tlog is not None:
-            tlog.close()
+        finally:
+            events.close()
+            if tlog is not None:
+                tlog.close()
     return report, paths
 
 
