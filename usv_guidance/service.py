@@ -281,7 +281,6 @@ class GuidanceService:
         self._own_hold = False  # the service itself commanded HOLD for staleness
         self._expected_modes: set[int] = set()
         self._target: Setpoint | None = None
-        self._was_streaming = False
         self._obstacles = Obstacles()
         self._geofence = Geofence()
         self._start_time = 0.0

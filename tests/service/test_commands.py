@@ -37,6 +37,16 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv)
     assert not logs.exists()
 
 
+def test_run_with_nothing_to_fly_is_bad_input(tmp_path, capsys) -> None:
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("service:\n  start_on_guided: false\n")
+    argv = ["run", "--config", str(cfg), "--connect", "udpin:127.0.0.1:14551", "--log-dir",
+            str(tmp_path / "logs")]
+    assert main(argv) == 2
+    assert "service.start_on_guided" in capsys.readouterr().err
+    assert not (tmp_path / "logs").exists()
+
+
 def test_bad_config_value_names_file_and_key(tmp_path, capsys) -> None:
     cfg = tmp_path / "c.yaml"
     cfg.write_text("service:\n  setpoint_rate_hz: -3\n")

@@ -13,6 +13,7 @@ import argparse
 import asyncio
 from pathlib import Path
 
+from ..errors import ConfigError
 from ._session import add_common_arguments, fly, prepare, print_record
 
 __all__ = ["register", "main"]
@@ -37,6 +38,9 @@ def main(args: argparse.Namespace) -> int:
     name = f"run-{args.mission.stem}" if args.mission is not None else "run"
     session = prepare(args, mission_path=args.mission, name=name, connect=args.connect)
     assert session.endpoint is not None
+    if args.mission is None and not session.config.service.start_on_guided:
+        raise ConfigError(session.config.source, "service.start_on_guided",
+                          "is false and no --mission was given: nothing to fly")
     report, paths = asyncio.run(fly(session, endpoint=session.endpoint, one_shot=False,
                                     on_record=print_record))
     print(f"run: {report.outcome} ({report.reason}), {report.legs_reached}/{report.legs} legs, "
