@@ -77,6 +77,12 @@ def main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     session = prepare(args, mission_path=args.scenario, name=f"replay-{scenario.name}",
                       connect=None)
+    if session.backend == "mavsdk" and args.speedup == 0:
+        # MAVSDK answers commands from its own threads: a mock racing at full speed outruns
+        # them (measured: a DO_SET_MODE took 50 s of sim time). 20x keeps them in step.
+        print(f"usv-guidance replay: --backend mavsdk runs the mock at {_MAVSDK_SPEEDUP:g}x, "
+              "not as fast as possible", file=sys.stderr)
+        args.speedup = _MAVSDK_SPEEDUP
     result = asyncio.run(replay(session, scenario, speedup=args.speedup,
                                 max_sim_s=args.max_sim_s, on_record=print_record))
     if args.json is not None:
@@ -93,6 +99,9 @@ def main(args: argparse.Namespace) -> int:
     print(_summary(result))
     sys.stdout.flush()
     return 0 if result["reached"] else 1
+
+
+_MAVSDK_SPEEDUP = 20.0
 
 
 def _free_udp_port() -> int:
