@@ -603,6 +603,11 @@ def _free_udp_port() -> int:
 # (name, spec, fly() keywords): the flights of tests/reliability/test_link_faults.py.
 FAULT_CASES: list[tuple[str, FaultSpec, dict[str, Any]]] = [
     ("clean link", FaultSpec(), {}),
+    (
+        "clean link, shipped planner margin",
+        FaultSpec(),
+        {"data": {k: v for k, v in DETOUR.items() if k != "planner"}},
+    ),
     ("loss 30 %", FaultSpec(loss=0.3), {"seed": 2}),
     ("latency 300 +- 100 ms", FaultSpec(latency_ms=300, jitter_ms=100), {}),
     ("duplicate + reorder 20 %", FaultSpec(duplicate=0.2, reorder=0.2), {}),
