@@ -5,7 +5,14 @@ service in the caller's event loop. The service talks to the mock only over UDP 
 through a :class:`~usv_guidance.faults.FaultProxy` whose models run on sim seconds (the relay's
 time scale is the mock's speed-up), so "300 ms latency" or "outage 20:5" mean 300 ms and
 20-25 s of the mock's sim time. The :class:`Flight` holds the service's report, its records,
-the setpoint times and the sim's truth. Tests (tests/reliability) and docs/reliability.md use it.
+the setpoint times and the sim's truth. Tests (tests/reliability) and docs/reliability.md use it;
+:data:`FAULT_CASES` / :func:`fault_table` are the report's flight table.
+
+:func:`soak` is the long run: the mock as its own process (``usv-guidance sim``), the service in
+its long-running mode, a GCS link that uploads the next leg whenever the service waits for one,
+faults on the service's link, and a :class:`Sample` of the process (RSS, fds, tasks, threads,
+missions, setpoints) every ``sample_s`` of sim time. ``python -m usv_guidance.soak --sim-hours 2
+--out docs/reliability-soak`` writes the samples (JSON) and the figure (PNG).
 """
 
 from __future__ import annotations
@@ -44,9 +51,9 @@ from .tlog import TlogWriter
 from .vehicle import AutopilotClock
 
 # Obstacles on and beside the line: the planner has to steer round them, so a bad link can
-# cause a collision. The margins are wider than the defaults: with the defaults the boat grazes
-# these obstacles even on a perfect link (see docs/reliability.md), and a fault test needs a
-# clean baseline.
+# cause a collision. The planner's margin is wider than the default: with the default the boat
+# can hit these obstacles even on a perfect link (see docs/reliability.md), and a fault test
+# needs a clean baseline. The service's margin is pinned (it equals today's default).
 DETOUR = {
     "name": "detour",
     "start": [0, 0],
@@ -67,6 +74,8 @@ SHORT = {
 
 @dataclass
 class Flight:
+    """One flight's results: the service's report and records, the sim's truth, the models."""
+
     report: RunReport
     records: list[dict[str, Any]]
     collisions: list[Any]
