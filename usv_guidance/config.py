@@ -177,30 +177,44 @@ def _convert(tp: Any, value: Any, meta: Mapping[str, Any], source: str, key: str
         return from_mapping(tp, value, source=source, key=key)
     if origin is tuple:
         return _convert_tuple(tp, value, meta, source, key)
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(source, key, f"expected true or false, got {_kind(value)}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(source, key, f"expected an integer{_range(meta)}, got {_kind(value)}")
-        _check_range(value, meta, source, key, "an integer")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(source, key, f"expected a number{_range(meta)}, got {_kind(value)}")
-        if not math.isfinite(value):
-            raise ConfigError(source, key, f"expected a finite number, got {value}")
-        _check_range(float(value), meta, source, key, "a number")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(source, key, f"expected a string, got {_kind(value)}")
-        if "choices" in meta and value not in meta["choices"]:
-            choices = list(meta["choices"])
-            raise ConfigError(source, key, f"expected one of {choices}, got {_show(value)}")
-        return value
-    raise TypeError(f"unsupported config type {tp!r} at {key}")  # a bug in a dataclass
+    scalar = _SCALARS.get(tp)
+    if scalar is None:
+        raise TypeError(f"unsupported config type {tp!r} at {key}")  # a bug in a dataclass
+    return scalar(value, meta, source, key)
+
+
+def _to_bool(value: Any, meta: Mapping[str, Any], source: str, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(source, key, f"expected true or false, got {_kind(value)}")
+    return value
+
+
+def _to_int(value: Any, meta: Mapping[str, Any], source: str, key: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(source, key, f"expected an integer{_range(meta)}, got {_kind(value)}")
+    _check_range(value, meta, source, key, "an integer")
+    return value
+
+
+def _to_float(value: Any, meta: Mapping[str, Any], source: str, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(source, key, f"expected a number{_range(meta)}, got {_kind(value)}")
+    if not math.isfinite(value):
+        raise ConfigError(source, key, f"expected a finite number, got {value}")
+    _check_range(float(value), meta, source, key, "a number")
+    return float(value)
+
+
+def _to_str(value: Any, meta: Mapping[str, Any], source: str, key: str) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(source, key, f"expected a string, got {_kind(value)}")
+    if "choices" in meta and value not in meta["choices"]:
+        choices = list(meta["choices"])
+        raise ConfigError(source, key, f"expected one of {choices}, got {_show(value)}")
+    return value
+
+
+_SCALARS = {bool: _to_bool, int: _to_int, float: _to_float, str: _to_str}
 
 
 def _convert_tuple(tp: Any, value: Any, meta: Mapping[str, Any], source: str, key: str) -> Any:
@@ -213,7 +227,10 @@ def _convert_tuple(tp: Any, value: Any, meta: Mapping[str, Any], source: str, ke
         )
     if len(value) != len(args):
         raise ConfigError(source, key, f"expected a list of {len(args)} items, got {len(value)}")
-    return tuple(_convert(a, v, meta, source, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    return tuple(
+        _convert(a, v, meta, source, f"{key}[{i}]")
+        for i, (a, v) in enumerate(zip(args, value, strict=True))
+    )
 
 
 def _range(meta: Mapping[str, Any]) -> str:

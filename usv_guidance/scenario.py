@@ -89,7 +89,8 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
         raise ConfigError(source, "", "expected a mapping at the top level")
     for key in data:
         if key not in _TOP_KEYS:
-            raise ConfigError(source, str(key), f"unknown key (known: {', '.join(sorted(_TOP_KEYS))})")
+            known = ", ".join(sorted(_TOP_KEYS))
+            raise ConfigError(source, str(key), f"unknown key (known: {known})")
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
         raise ConfigError(source, "name", f"expected a non-empty string, got {_show(name)}")
@@ -165,10 +166,14 @@ def _obstacles(items: Any, source: str) -> Obstacles:
     for i, item in enumerate(items):
         key = f"obstacles[{i}]"
         if not isinstance(item, Mapping):
-            raise ConfigError(source, key, "expected {center: [n, e], radius: r} or {polygon: [...]}")
+            raise ConfigError(
+                source, key, "expected {center: [n, e], radius: r} or {polygon: [...]}"
+            )
         for k in item:
             if k not in ("center", "radius", "polygon"):
-                raise ConfigError(source, f"{key}.{k}", "unknown key (known: center, radius, polygon)")
+                raise ConfigError(
+                    source, f"{key}.{k}", "unknown key (known: center, radius, polygon)"
+                )
         if "polygon" in item:
             if "center" in item or "radius" in item:
                 raise ConfigError(source, key, "a polygon takes no center or radius")
@@ -180,7 +185,9 @@ def _obstacles(items: Any, source: str) -> Obstacles:
             raise ConfigError(source, f"{key}.radius", "missing")
         r = _number(item["radius"], source, f"{key}.radius")
         if r < 0 or r > MAX_COORD_M:
-            raise ConfigError(source, f"{key}.radius", f"expected 0 <= radius <= {MAX_COORD_M:.0f}, got {r}")
+            raise ConfigError(
+                source, f"{key}.radius", f"expected 0 <= radius <= {MAX_COORD_M:.0f}, got {r}"
+            )
         circles.append((_point(item["center"], source, f"{key}.center"), r))
     return Obstacles.from_shapes(circles, polygons)
 
@@ -211,7 +218,8 @@ def _self_intersects(pts: np.ndarray) -> bool:
         return False
 
     def orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
-        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
+        u, v = q - p, r - p
+        return np.sign(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
 
     o1 = orient(a[i], b[i], a[j])
     o2 = orient(a[i], b[i], b[j])
