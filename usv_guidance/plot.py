@@ -79,10 +79,11 @@ def _draw_map(ax, result: RunResult, scenario: Scenario, config: PlannerConfig) 
 
 
 def _draw_heading(ax, result: RunResult) -> None:
-    h = np.degrees(headings(result.path))
+    # Unwrapped, so a turn through north reads as the turn it is, not a 360 deg jump.
+    h = np.degrees(np.unwrap(headings(result.path)))
     ax.plot(np.arange(len(h)), h, "-", color="tab:blue", lw=1.2)
     ax.set_xlabel("step")
-    ax.set_ylabel("heading (deg, from north)")
+    ax.set_ylabel("heading (deg from north, unwrapped)")
     ax.set_title(f"heading change: sum {result.heading_change_sum_deg:.0f} deg, "
                  f"max {result.heading_change_max_deg:.1f} deg", fontsize=9)
     ax.grid(True, alpha=0.3)
