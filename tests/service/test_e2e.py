@@ -339,3 +339,10 @@ def test_telemetry_falls_back_to_request_data_stream(tmp_path, short_mission) ->
     telemetry = next(e for e in read_events(r["log"]["events"]) if e["type"] == "telemetry")
     assert telemetry["method"] == "stream" and "REQUEST_DATA_STREAM" in seen
     assert r["reached"]
+
+
+def test_end_action_loiter_keeps_station_at_the_last_goal(tmp_path, short_mission) -> None:
+    r = fly(make_session(tmp_path, short_mission, end_action="loiter"), short_mission)
+    assert r["reached"]
+    changes = [e for e in read_events(r["log"]["events"]) if e["type"] == "mode_change"]
+    assert changes[-1]["to"] == "LOITER" and changes[-1]["by"] == "service"
