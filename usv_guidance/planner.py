@@ -99,7 +99,7 @@ class SafetyParams:
     """The clearance-aware step: never command a segment into an obstacle."""
 
     enabled: bool = True
-    margin_m: float = field(default=2.0, metadata={"min": 0.0})
+    margin_m: float = field(default=4.0, metadata={"min": 0.0})
     probe_deg: float = field(default=10.0, metadata={"min": 1.0, "max": 90.0})
 
 

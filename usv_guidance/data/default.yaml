@@ -74,7 +74,9 @@ planner:
                              # random fields need < 100, so 400 is rarely hit; then boundary following takes over)
   safety:
     enabled: true            # improvement: never command a step whose segment enters an obstacle
-    margin_m: 2.0            # keep step segments this far from obstacle boundaries, m
+    margin_m: 4.0            # keep step segments this far from obstacle boundaries, m: hull radius (1 m)
+                             # + the 2-3 m a boat following a carrot strays; at 2 m, 2 of 3 clean
+                             # closed-loop flights past two obstacles grazed one (docs/reliability.md)
     probe_deg: 10.0          # angular resolution of the free-direction search, degrees
   sa:
     trials: 16               # ref [14] baseline: random trial points per step
