@@ -563,9 +563,9 @@ def _sweep_section(part: dict[str, Any], plots: _Plots) -> list[str]:
         b = "**" if r["is_default"] else ""
         rows.append([_AXIS_TITLES[r["axis"]], f"{b}{r['value']}{b}", f"x{r['factor']:g}",
                      f"{b}{_pct(r['success_rate'])}{b}", f"{b}{_f(r['ratio_median'], 3)}{b}",
-                     str(r["collisions"])])
+                     f"{b}{_f(r.get('ratio_mean'), 3)}{b}", str(r["collisions"])])
     lines += _table(["parameter", "value", "of default", "success", "median ratio",
-                     "collisions"], rows)
+                     "mean ratio", "collisions"], rows)
     lines += plots.add("sweep.png", "Sensitivity (filled marker: the default)",
                        lambda axes: _plot_sweep(axes, w), size=(10, 4), ncols=2)
     return lines
@@ -575,14 +575,14 @@ def _plot_sweep(axes: Any, w: dict[str, Any]) -> None:
     for axis in _AXIS_TITLES:
         rows = [r for r in w["rows"] if r["axis"] == axis]
         x = [r["factor"] for r in rows]
-        for ax, key in zip(axes, ("success_rate", "ratio_median"), strict=True):
-            y = [np.nan if r[key] is None else r[key] for r in rows]
+        for ax, key in zip(axes, ("success_rate", "ratio_mean"), strict=True):
+            y = [np.nan if r.get(key) is None else r[key] for r in rows]
             line, = ax.semilogx(x, y, "o-", mfc="none", label=axis)
             d = [r for r in rows if r["is_default"]]
-            if d and d[0][key] is not None:
+            if d and d[0].get(key) is not None:
                 ax.plot([1.0], [d[0][key]], "o", color=line.get_color())
     axes[0].set_ylabel("success rate")
-    axes[1].set_ylabel("median path ratio")
+    axes[1].set_ylabel("mean path ratio (successful cases)")
     for ax in axes:
         ax.set_xlabel("factor of the default")
         ax.legend(fontsize=8)

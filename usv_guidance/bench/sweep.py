@@ -63,6 +63,7 @@ class SweepRow:
     cases: int
     success_rate: float
     ratio_median: float
+    ratio_mean: float
     collisions: int
 
 
@@ -128,6 +129,7 @@ def run_sweep(
             cases=len(chunk),
             success_rate=sum(r.success for r in chunk) / len(chunk) if chunk else math.nan,
             ratio_median=float(np.median(ratios)) if ratios else math.nan,
+            ratio_mean=float(np.mean(ratios)) if ratios else math.nan,
             collisions=sum(r.collisions for r in chunk),
         ))
     return rows, results
