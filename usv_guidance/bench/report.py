@@ -583,7 +583,10 @@ def _plot_sweep(axes: Any, w: dict[str, Any]) -> None:
                 ax.plot([1.0], [d[0][key]], "o", color=line.get_color())
     axes[0].set_ylabel("success rate")
     axes[1].set_ylabel("mean path ratio (successful cases)")
+    factors = sorted({r["factor"] for r in w["rows"]})
     for ax in axes:
+        ax.minorticks_off()
+        ax.set_xticks(factors, [f"x{f:g}" for f in factors])
         ax.set_xlabel("factor of the default")
         ax.legend(fontsize=8)
 
