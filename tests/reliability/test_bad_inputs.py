@@ -216,8 +216,11 @@ def _argv(command: str, parser: argparse.ArgumentParser, path: Path, out_dir: Pa
             argv += [opt, str(out_dir / f"out{opt.replace('-', '_')}")]
     if "--connect" in options:
         argv += ["--connect", f"udpin:127.0.0.1:{_free_udp_port()}"]
-    if "--out" in options and command == "sim":
-        argv += ["--out", f"udpout:127.0.0.1:{_free_udp_port()}"]
+    if command == "sim":  # loopback only, should a file ever be accepted by mistake
+        if "--master" in options:
+            argv += ["--master", f"udpin:127.0.0.1:{_free_udp_port()}"]
+        if "--out" in options:
+            argv += ["--out", f"udpout:127.0.0.1:{_free_udp_port()}"]
     return argv
 
 
