@@ -68,9 +68,9 @@ def test_all_faults_at_once() -> None:
 
 
 def test_burst_outage_stops_streaming_then_resumes() -> None:
-    """5 s of nothing either way, mid-mission: stale telemetry stops the stream, the service
-    tries HOLD (lost in the outage, so the boat holds its last target, as Rover does), and
-    once telemetry is fresh it resumes and finishes without a collision.
+    """5 s of nothing either way, mid-mission: stale telemetry stops the stream and the service
+    commands HOLD (retried; it lands as the link returns, the boat meanwhile holds its last
+    target, as Rover does); once telemetry is fresh it resumes and finishes, no collision.
 
     A silent link gives the service no sim time, so its staleness timeout runs on the wall
     clock: the mock runs at only 4x here, with a 1 s timeout, so that the stop falls inside
