@@ -89,6 +89,9 @@ def test_burst_outage_stops_streaming_then_resumes() -> None:
     t_stale, t_fresh = stale[0]["t"], fresh[0]["t"]
     # the relay's clock starts a little before the mock's, so allow a second of slack
     assert start - 1.5 < t_stale < start + duration and t_fresh > t_stale + 2.0
+    # the boat was put in HOLD by the service before it resumed
+    holds = [r["t"] for r in f.of_type("mode_change") if (r["to"], r["by"]) == ("HOLD", "service")]
+    assert [t for t in holds if t_stale <= t <= t_fresh], (holds, t_stale, t_fresh)
     # no setpoint went out while the telemetry was stale, and streaming resumed after
     assert not [t for t in f.setpoint_times if t_stale <= t < t_fresh]
     assert [t for t in f.setpoint_times if t >= t_fresh]
