@@ -294,3 +294,74 @@ async def _faulty_link_in_sim_time() -> None:
 
 def test_faulty_link_delivers_on_the_owners_clock() -> None:
     asyncio.run(_faulty_link_in_sim_time())
+
+
+# ------------------------------------------------------------------------------ in the mock
+def _heartbeats(spec: FaultSpec | None, sim_s: float = 60.0) -> int:
+    """Heartbeats a raw client hears from the mock in ``sim_s`` of sim time at full speed."""
+    import socket
+
+    from usv_guidance.sim.server import MockSitl
+
+    codec = MavlinkCodec(255, 190)
+    got = 0
+    with (
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s,
+        MockSitl(
+            None, speedup=0, endpoints=["udpin:127.0.0.1:0"], duration_s=sim_s, faults=spec
+        ) as sitl,
+    ):
+        s.settimeout(2.0)
+        s.sendto(codec.encode(codec.mav.heartbeat_encode(6, 8, 0, 0, 4)), sitl.addresses[0])
+        while True:
+            try:
+                data = s.recv(65536)
+            except TimeoutError:
+                break
+            got += sum(m.get_type() == "HEARTBEAT" for m in codec.receive_data(data))
+        assert sitl.wait(5.0)
+    return got
+
+
+def test_mock_applies_link_faults_in_sim_time() -> None:
+    """``usv-guidance sim --loss ...``: the mock's own links lose packets on sim time, so a
+    run at full speed (speedup 0) sees the configured loss, not a wall-clock artefact."""
+    clean = _heartbeats(None)
+    lossy = _heartbeats(FaultSpec(loss=0.5))
+    assert 55 <= clean <= 62
+    assert _within(lossy, clean, 0.5)
+    assert _heartbeats(FaultSpec(outages=((10.0, 30.0),))) == pytest.approx(clean - 30, abs=2)
+
+
+def test_sim_command_refuses_a_bad_fault_option(tmp_path) -> None:  # noqa: ANN001
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    good = Path(__file__).resolve().parent / "good_scenario.yaml"
+    for argv, key in (
+        (["--loss", "1.5"], "--loss"),
+        (["--outage", "5"], "--outage"),
+        (["--latency-ms", "-3"], "--latency-ms"),
+    ):
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "usv_guidance.cli",
+                "sim",
+                str(good),
+                *argv,
+                "--master",
+                "udpin:127.0.0.1:0",
+                "--out",
+                "udpout:127.0.0.1:9",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=30,
+            cwd=tmp_path,
+            stdin=subprocess.DEVNULL,
+        )
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1 and key in lines[0], proc.stderr

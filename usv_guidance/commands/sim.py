@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..config import load_config
 from ..errors import ConfigError
+from ..faults import add_fault_arguments, fault_spec_from_args
 from ..link import load_signing_key
 from ..sim.server import DEFAULT_MASTER, DEFAULT_OUT, MockSitl, offset_port
 
@@ -56,6 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--no-wait", action="store_true",
                    help="start the clock at full speed at once instead of at real time until "
                    "the first packet arrives")
+    add_fault_arguments(p)
     p.set_defaults(func=main)
     return p
 
@@ -67,6 +69,7 @@ def main(args: argparse.Namespace) -> int:
         if not t >= 0:
             raise ConfigError("<cli>", "--reboot-at", f"expected seconds >= 0, got {t}")
     key = load_signing_key(args.signing_key) if args.signing_key is not None else None
+    faults = fault_spec_from_args(args)
     config = load_config(args.config).sim
     if args.preset is not None:
         config = dataclasses.replace(config, preset=args.preset)
@@ -75,7 +78,7 @@ def main(args: argparse.Namespace) -> int:
     sitl = MockSitl(args.scenario, config, seed=args.seed, speedup=args.speedup,
                     endpoints=[master, *outs], instance=args.instance, truth_path=args.truth,
                     duration_s=args.duration, wait_for_peer=not args.no_wait, signing_key=key,
-                    reboots_s=args.reboot_at)
+                    reboots_s=args.reboot_at, faults=faults)
     print(f"mock SITL: sysid {sitl.sysid}, preset {config.preset}, speedup {args.speedup:g}, "
           f"links {', '.join(str(e) for e in sitl.endpoints)}", flush=True)
     # STATUSTEXTs and link events are worth seeing on the console

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from ..endpoint import Endpoint, Transport, open_transport, parse_endpoint
 from ..errors import ConfigError, LinkError
+from ..faults import FaultSpec, FaultyLink, models_for
 from ..link import MavlinkCodec
 from ..scenario import DEFAULT_ORIGIN, Scenario, load_scenario
 from .autopilot import DT_US, Autopilot, Statustext
@@ -114,6 +115,9 @@ class MockSitl:
         a fresh boot (time_boot_ms from 0, disarmed, MANUAL, default streams) with parameters,
         mission, fence and home kept. MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN (p1=1, disarmed) does
         the same on request.
+    faults : link faults (:class:`~usv_guidance.faults.FaultSpec`: loss, latency, jitter,
+        duplicates, reordering, corruption, outages) on every link, both ways, in sim time and
+        seeded by ``seed``, so they are exact at any speed-up (``usv-guidance sim --loss ...``).
 
     Use
     ---
@@ -153,7 +157,7 @@ class MockSitl:
                  endpoints: Sequence[str] | None = None, instance: int = 0,
                  truth_path: str | Path | None = None, duration_s: float | None = None,
                  wait_for_peer: bool = True, signing_key: bytes | None = None,
-                 reboots_s: Sequence[float] = ()) -> None:
+                 reboots_s: Sequence[float] = (), faults: FaultSpec | None = None) -> None:
         if speedup < 0 or not math.isfinite(speedup):
             raise ConfigError("<cli>", "--speedup", f"expected a number >= 0, got {speedup}")
         if instance < 0 or instance > 200:
@@ -177,6 +181,9 @@ class MockSitl:
         self.speedup = float(speedup)
         self.duration_s = duration_s
         self.wait_for_peer = wait_for_peer
+        link_faults = replace(faults, reboots=()) if faults is not None else None  # reboots_s
+        self.faults = link_faults if link_faults is not None and link_faults.active else None
+        self._fault_seed = seed
         self.autopilot = build_autopilot(scenario, config, seed=seed, truth_path=truth_path)
         if signing_key is not None:
             if len(signing_key) != 32:
@@ -269,6 +276,8 @@ class MockSitl:
             for ep in self.endpoints:
                 transports.append(await open_transport(ep))
             self.addresses = [t.local_address for t in transports]
+            if self.faults is not None:
+                transports[:] = self._faulty(transports)
             self._ready.set()
             log.info("mock SITL sysid %d on %s", self.sysid,
                      ", ".join(str(ep) for ep in self.endpoints))
@@ -318,6 +327,18 @@ class MockSitl:
             await asyncio.sleep(ahead if ahead > 0.001 else 0)  # always yield: serve sockets
             if peer_seen:
                 self.wall_s = time.monotonic() - wall0
+
+    def _faulty(self, transports: list[Transport]) -> list[Transport]:
+        """Every link through the fault models, in sim time; delivered after every tick."""
+        assert self.faults is not None
+        ap = self.autopilot
+        links = []
+        for i, t in enumerate(transports):
+            to_mock, from_mock = models_for(self.faults, 1000 * self._fault_seed + i)
+            links.append(FaultyLink(t, from_mock, to_mock, lambda: ap.t_us / 1e6))
+        ap.hooks.append(lambda _ap: [link.pump() for link in links])
+        log.info("mock SITL: link faults %s", self.faults.describe())
+        return links  # type: ignore[return-value]
 
     def _apply(self, inbound: list[tuple[int, list]]) -> None:
         """Hand every message received since the last tick to the autopilot, in order."""
