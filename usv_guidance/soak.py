@@ -234,7 +234,7 @@ async def fly(
     ) as sitl:
         sim_port = sitl.addresses[-1][1]
         async with FaultProxy(
-            ("127.0.0.1", 0), ("127.0.0.1", sim_port), up, down, time_scale=speedup
+            ("127.0.0.1", 0), ("127.0.0.1", sim_port), up, down, time_scale=speedup or 1.0
         ) as proxy:
             port = proxy.listen_address[1]
             stack = contextlib.ExitStack()
