@@ -276,6 +276,7 @@ class GuidanceService:
         self._queue: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue(maxsize=10_000)
         self._done = asyncio.Event()
         self._position = asyncio.Event()
+        self._state_changed = asyncio.Event()  # any state change: wakes _wait_for at once
         self._flying = False  # a mission is loaded and the planner owns the boat
         self._paused: str | None = None  # "pilot" | "stale" while flying is suspended
         self._own_hold = False  # the service itself commanded HOLD for staleness
@@ -488,7 +489,11 @@ class GuidanceService:
         step_m = float(self.planner_config.step_m)
         tolerance = float(self.planner_config.goal_tolerance_m)
         leg = 0
-        last_seq = -1
+        # Plan first on a position received after the mission started: the one held over from
+        # the start-up sequence (GUIDED, arming) is up to a telemetry interval old, and a tick
+        # planned from it would send its setpoint that late after the fix it steers from.
+        self._position.clear()
+        last_seq = self.backend.state.position_seq
         last_pos: np.ndarray | None = None
         travelled = 0.0
         last_tick = -math.inf
@@ -608,6 +613,7 @@ class GuidanceService:
     # ------------------------------------------------------------------ safety
     def _on_change(self, changed: frozenset[str], state: VehicleState) -> None:
         """Called by the receive loop for every state change, before any further send."""
+        self._state_changed.set()
         if "position" in changed:
             self._position.set()
         if "reboot" in changed:
@@ -705,12 +711,25 @@ class GuidanceService:
 
     async def _wait_for(self, ready: Callable[[VehicleState], bool], timeout_s: float,
                         what: str) -> None:
-        """Until ``ready(state)``; timeout_s 0 = forever (checked at every state change)."""
+        """Until ``ready(state)``; timeout_s 0 = forever.
+
+        Checked at every state change (the receive loop wakes it, so the mission starts on the
+        heartbeat that shows the boat armed, not up to a poll later) and at least every 0.1 s
+        of the service clock for the deadline.
+        """
         deadline = self.clock.now() + timeout_s if timeout_s > 0 else math.inf
         while not ready(self.backend.state):
             if self.clock.now() >= deadline:
                 raise CommandRejected("wait", "TIMEOUT", what)
-            await self.clock.sleep(min(0.1, max(deadline - self.clock.now(), 0.0)))
+            self._state_changed.clear()
+            waits = {asyncio.ensure_future(self._state_changed.wait()),
+                     asyncio.ensure_future(
+                         self.clock.sleep(min(0.1, max(deadline - self.clock.now(), 0.0))))}
+            try:
+                await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                for w in waits:
+                    w.cancel()
 
     # ------------------------------------------------------------------ records
     def _record(self, record_type: str, /, **fields: Any) -> None:
