@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from usv_guidance.faults import FaultModel, FaultSpec
-from usv_guidance.link import MavlinkCodec, mavlink
+from usv_guidance.link import MavlinkCodec, mavlink, signing_timestamp
 from usv_guidance.soak import DETOUR_SERVICE, SHORT, Flight, Rig, fly
 
 pytestmark = pytest.mark.slow
@@ -157,3 +157,24 @@ def test_with_signing_required_spoofs_of_the_autopilot_are_refused(tmp_path: Pat
     _assert_unmoved_by_forgeries(f)
     assert f.counters["signed_ok"] > 100  # the autopilot's own, verified
     assert f.counters["dropped_unsigned"] >= sent[0] == 2 * 2 * 8
+
+
+def test_setup_signing_over_the_link_then_signed_flight(tmp_path: Path) -> None:
+    """Provisioning as a GCS does it: an unkeyed mock receives SETUP_SIGNING (key + timestamp)
+    over the link, re-keys its channels and signs from then on; the service, keyed with the
+    same file and requiring signatures, hears it only from then on, and flies the mission."""
+    key_file = tmp_path / "signing.key"
+    key_file.write_bytes(KEY)
+    gcs = MavlinkCodec(255, 190)
+    setup = gcs.encode(gcs.mav.setup_signing_encode(1, 1, KEY, signing_timestamp()))
+    actions = [(2.0, lambda rig: rig.proxy.inject(setup, down=False))]
+    f = asyncio.run(
+        fly(
+            data=SHORT,
+            actions=actions,
+            service={**DETOUR_SERVICE, "signing_key_file": str(key_file), "signing_required": True},
+        )
+    )
+    assert f.report.outcome == "reached", (f.report.reason, f.types())
+    assert f.counters["signed_ok"] > 100
+    assert f.counters["dropped_unsigned"] > 0  # what the mock sent before it was keyed
