@@ -385,9 +385,12 @@ class Planner:
         points (..., 2) -> potential (...,), force (..., 2). Each bump's amplitude was set when
         its minimum was escaped, so that its slope beats the attraction that made the minimum.
         """
-        diff = np.asarray(points, dtype=float)[..., None, :] - self._minima  # (..., M, 2)
+        p = points if type(points) is np.ndarray and points.ndim == 1 else (
+            np.asarray(points, dtype=float)[..., None, :])  # one point: (2,) broadcasts alone
+        diff = p - self._minima  # (..., M, 2)
         s2 = self.config.escape.minima_sigma_m ** 2
-        e = self._minima_amp * np.exp(-(diff * diff).sum(-1) / (2.0 * s2))
+        # x / (-c) is -(x / c) to the bit (IEEE division is sign-symmetric): one op fewer.
+        e = self._minima_amp * np.exp((diff * diff).sum(-1) / (-2.0 * s2))
         return e.sum(-1), (e[..., None] * diff).sum(-2) / s2
 
     def _remember(self, minimum: np.ndarray) -> None:
@@ -482,14 +485,17 @@ class Planner:
         if rho_g <= step and self._segment_free(q, self.goal):
             direction = (self.goal - q) / rho_g
             return self._result(direction, self.goal.copy(), f, mode, False, events)
-        if self._heading is not None and direction.any():
+        # Scalar truth tests (a NaN counts as nonzero, as in ndarray.any): a per-step saving.
+        moving = bool(direction[0] or direction[1])
+        if self._heading is not None and moving:
             direction = _limit_turn(self._heading, direction, self._turn_limit)
         safety = self.config.safety
         if safety.enabled and clear - step <= safety.margin_m:
             direction = self._safe_direction(q, direction, step, clear)
-            if not direction.any():
+            moving = bool(direction[0] or direction[1])
+            if not moving:
                 mode = "stalled"
-        if direction.any():
+        if moving:
             self._heading = direction
         return self._result(direction, q + step * direction, f, mode, False, events)
 
@@ -736,7 +742,7 @@ def _subset(obstacles: Obstacles, keep: np.ndarray) -> Obstacles:
 
 def _point(value: Any) -> np.ndarray:
     p = np.array(value, dtype=float).reshape(-1)
-    if p.shape != (2,) or not np.isfinite(p).all():
+    if p.shape != (2,) or not (math.isfinite(p[0]) and math.isfinite(p[1])):
         raise ValueError(f"expected a finite [north, east] point, got {value!r}")
     return p
 

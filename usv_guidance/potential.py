@@ -14,6 +14,7 @@ either. Inputs are never mutated; float64 throughout.
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass, field
 
@@ -148,40 +149,68 @@ class PointField:
         self._pref = obstacles.reference_points()[obstacles.n_circles:]
         self._psize = obstacles.size()[obstacles.n_circles:]
         self._polys = Obstacles(polygons=obstacles.polygons)
+        self._n_circles = len(self._r)
+        self._n_polygons = len(self._psize)
 
     def __call__(self, q: np.ndarray, goal: np.ndarray, params: ApfParams, *,
                  improved: bool) -> tuple[float, np.ndarray, float]:
-        """q (2,), goal (2,) -> potential, force (2,), clearance (m, +inf with no obstacle)."""
+        """q (2,), goal (2,) -> potential, force (2,), clearance (m, +inf with no obstacle).
+
+        Called once per planner step, so the fixed cost matters as much as the per-obstacle
+        one: scalars stay Python floats, and the screen is skipped outright when even the
+        nearest circle is beyond rho0. The arithmetic on obstacle arrays is field_at's, op
+        for op, so the result is the same to the bit.
+        """
         to_goal = goal - q
-        rho_g = float(np.sqrt(to_goal @ to_goal))
-        u = 0.5 * params.k_att * rho_g * rho_g
-        f = params.k_att * to_goal
+        rho_g = math.sqrt(to_goal @ to_goal)
+        k_att = params.k_att
+        u = 0.5 * k_att * rho_g * rho_g
+        f = k_att * to_goal
         rho0 = params.rho0_m
-        clear = np.inf
-        if len(self._r):
+        clear = math.inf
+        if self._n_circles:
             diff = q - self._c
             norm = np.sqrt(np.einsum("ij,ij->i", diff, diff))
             dist = norm - self._r
             clear = float(dist.min())
-            near = np.flatnonzero(dist <= rho0)
-            if len(near):
-                nrm = norm[near]
-                normal = diff[near] / np.where(nrm > _EPS, nrm, 1.0)[:, None]
-                normal[nrm <= _EPS] = (1.0, 0.0)  # as Obstacles.nearest at a centre
-                ur, fr = _repulsion(dist[near], normal, to_goal, np.asarray(rho_g), params,
-                                    improved)
+            if clear <= rho0:
+                near = (dist <= rho0).nonzero()[0]
+                few = (_few_repulsion(diff, norm, dist, near.tolist(), to_goal, rho_g, params)
+                       if improved and len(near) <= 2 else None)
+                if few is not None:
+                    ur, fr = few
+                else:
+                    ur, fr = self._repulsion(diff, norm, dist, near, to_goal, rho_g, params,
+                                             improved)
                 u, f = u + float(ur), f + fr
-        if len(self._psize):
+        if self._n_polygons:
             bound = np.sqrt(((q - self._pref) ** 2).sum(-1)) - self._psize
-            if (bound <= rho0).any():
+            lower = float(bound.min())
+            if lower <= rho0:
                 # Some polygon may repel: the exact field and distance of all polygons.
                 ur, fr, pc = field_at(q, goal, self._polys, params, improved=improved,
                                       attraction=False)
                 u, f = u + float(ur), f + fr
                 clear = min(clear, float(pc))
             else:
-                clear = min(clear, float(bound.min()))
+                clear = min(clear, lower)
         return u, f, clear
+
+    @staticmethod
+    def _repulsion(diff: np.ndarray, norm: np.ndarray, dist: np.ndarray, near: np.ndarray,
+                   to_goal: np.ndarray, rho_g: float, params: ApfParams,
+                   improved: bool) -> tuple[float, np.ndarray]:
+        """The repulsion of the circles ``near`` (indices within rho0), on arrays."""
+        nrm = norm[near]
+        if float(nrm.min()) > _EPS:
+            normal = diff[near] / nrm[:, None]
+        else:  # at a centre: the normal Obstacles.nearest gives there
+            normal = diff[near] / np.where(nrm > _EPS, nrm, 1.0)[:, None]
+            normal[nrm <= _EPS] = (1.0, 0.0)
+        if improved:
+            return _point_repulsion(dist[near], normal, to_goal, rho_g, params)
+        ur, fr = _repulsion(dist[near], normal, to_goal, np.asarray(rho_g), params, improved)
+        return float(ur), fr
 
 
 def swarm_field(
@@ -275,6 +304,57 @@ def _polygon_pairs(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndar
 
 
 # ---------------------------------------------------------------------- helpers
+def _point_repulsion(dist: np.ndarray, normal: np.ndarray, to_goal: np.ndarray, rho_g: float,
+                     params: ApfParams) -> tuple[float, np.ndarray]:
+    """Eq. (8)-(11) at one point from the obstacles within rho0: dist (K,), normal (K, 2).
+
+    ``_repulsion(..., improved=True)`` with its array operations in the same order (so the
+    same bits), minus what a single point inside the range does not need: the rho0 mask
+    (every dist is <= rho0) and the broadcasting of the goal distance.
+    """
+    k = params.k_rep
+    rho = np.maximum(dist, params.min_distance_m)
+    inv = 1.0 / rho - 1.0 / params.rho0_m
+    g2 = rho_g * rho_g
+    inv2 = float((inv * inv).sum())
+    mag1 = k * (inv / (rho * rho)) * g2  # Eq. (10), away from the obstacle
+    # Eq. (11): K_rep (..)^2 rho_g along unit(q_g - q); rho_g * unit = to_goal.
+    return 0.5 * k * inv2 * g2, (mag1[:, None] * normal).sum(0) + (k * inv2) * to_goal
+
+
+def _few_repulsion(diff: np.ndarray, norm: np.ndarray, dist: np.ndarray, near: list[int],
+                   to_goal: np.ndarray, rho_g: float, params: ApfParams
+                   ) -> tuple[float, np.ndarray] | None:
+    """``_point_repulsion`` from one or two repelling circles, in Python floats.
+
+    The common case of a planner step in open water, where a dozen small-array numpy calls
+    cost more than the arithmetic. With one or two terms every sum has a single order and
+    each operation is the same IEEE one, so the result is the same to the bit. None (the
+    caller takes the array path) at a circle's centre.
+    """
+    k = params.k_rep
+    md = params.min_distance_m
+    inv0 = 1.0 / params.rho0_m
+    g2 = rho_g * rho_g
+    terms = []
+    for i in near:
+        n = float(norm[i])
+        if n <= _EPS:
+            return None
+        dx, dy = diff[i].tolist()
+        rho = max(float(dist[i]), md)
+        inv = 1.0 / rho - inv0
+        terms.append((inv, k * (inv / (rho * rho)) * g2, dx / n, dy / n))
+    inv2 = fx = fy = 0.0  # numpy's sums start from +0.0 too (the sign of a zero sum)
+    for inv, mag, nx, ny in terms:
+        inv2 += inv * inv
+        fx += mag * nx
+        fy += mag * ny
+    ki = k * inv2
+    tx, ty = to_goal.tolist()
+    return 0.5 * k * inv2 * g2, np.array([fx + ki * tx, fy + ki * ty])
+
+
 def _repulsion(
     dist: np.ndarray,
     normal: np.ndarray,
