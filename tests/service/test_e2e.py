@@ -346,3 +346,22 @@ def test_end_action_loiter_keeps_station_at_the_last_goal(tmp_path, short_missio
     assert r["reached"]
     changes = [e for e in read_events(r["log"]["events"]) if e["type"] == "mode_change"]
     assert changes[-1]["to"] == "LOITER" and changes[-1]["by"] == "service"
+
+
+def _unseen_scenarios():
+    """Fields nobody hand-tuned, from the benchmark suites: two dense seeded random fields (42
+    circles; 41 circles and polygons), the deepest polygon cup, the narrowest offset gate, the
+    longest offset wall and the most enclosing ring."""
+    from usv_guidance import suites
+
+    random = suites.random_suite(count=4)
+    traps = {sc.name: sc for sc in suites.trap_set()}
+    names = ("cup_poly_d280", "gate_w30_o80", "wall_l700_o120", "ring_S0.75_gap69m")
+    return [random[0], random[3]] + [traps[n] for n in names]
+
+
+@pytest.mark.parametrize("sc", _unseen_scenarios(), ids=lambda sc: sc.name)
+def test_unseen_fields_fly_to_the_goal_without_truth_collisions(tmp_path, sc) -> None:
+    r = fly(make_session(tmp_path, sc), sc)
+    assert r["collisions"] == 0, r["collision_events"]
+    assert r["reached"], r.get("reason")
