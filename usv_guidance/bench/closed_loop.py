@@ -12,8 +12,9 @@ backend's dispatch of a message advances the vehicle state's position sequence; 
 *computed* when the service builds the setpoint from that position, and *sent* when that
 setpoint first leaves through the backend. The service streams on its own timer
 (``setpoint_rate_hz``), so sent - received includes the wait for the next stream tick; both
-are reported. Latency runs at real time (speedup 1); the quality cases at speedup 0 (as fast as
-possible), where the mock's real-time factor is also read (sim seconds / wall seconds).
+are reported. Latency runs at real time (speedup 1), with the mock in its own process; the
+quality cases fly as ``replay`` does (mock and service in one event loop) at speedup 0 (as fast
+as possible), where the mock's real-time factor is also read (sim seconds / wall seconds).
 """
 
 from __future__ import annotations
@@ -21,9 +22,11 @@ from __future__ import annotations
 import asyncio
 import math
 import multiprocessing
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -151,6 +154,40 @@ def fly(sc: Scenario, config: Config, *, planner: str = "improved", speedup: flo
         track=truth["track"], hull_contacts=int(truth["contacts"]), sim_s=float(truth["sim_s"]),
         wall_s=float(truth["wall_s"]), plan_ms=tuple(lat.plan_ms), send_ms=tuple(lat.send_ms),
         setpoints_sent=report.setpoints_sent,
+    )
+
+
+def fly_in_loop(sc: Scenario, config: Config, *, planner: str = "improved", seed: int = 0,
+                timeout_s: float = 300.0) -> LoopResult:
+    """Fly ``sc`` as ``usv-guidance replay`` does: mock and service as two tasks of one event
+    loop over UDP loopback at speedup 0. The mock yields to the loop every tick, so the
+    service is never outrun, and the flight is reproducible; a mock in another process at
+    speedup 0 runs ahead of the service by however long the OS takes to schedule it."""
+    from ..commands._session import Session
+    from ..commands.replay import replay
+    from ..mission import mission_from_scenario
+
+    lat = _Latency()
+
+    def hook(_sitl: Any, svc: Any) -> None:
+        _instrument(svc, svc.backend, lat)
+
+    with tempfile.TemporaryDirectory(prefix="usv-bench-") as logs:
+        session = Session(config, None, mission_from_scenario(sc),
+                          scenario_config(config.planner, sc), planner, "pymavlink", seed,
+                          Path(logs), f"bench-{sc.name}", None)
+
+        async def go() -> dict[str, Any]:
+            async with asyncio.timeout(timeout_s):
+                return await replay(session, sc, speedup=0.0, sitl_hook=hook)
+
+        r = asyncio.run(go())
+    return LoopResult(
+        scenario=sc.name, speedup=0.0, outcome=r["service_outcome"], reached=r["reached"],
+        track=np.asarray(r["path"], dtype=float).reshape(-1, 2),
+        hull_contacts=int(r["collisions"]), sim_s=float(r["sim_s"]), wall_s=float(r["wall_s"]),
+        plan_ms=tuple(lat.plan_ms), send_ms=tuple(lat.send_ms),
+        setpoints_sent=int(r["setpoints_sent"]),
     )
 
 
@@ -314,7 +351,7 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
     for sc in cases:
         if progress:
             progress(sc.name)
-        res = fly(sc, config, planner=planner, speedup=0.0, seed=seed, timeout_s=case_timeout)
+        res = fly_in_loop(sc, config, planner=planner, seed=seed, timeout_s=case_timeout)
         rows.append(_compare(res, sc, config, planner, seed))
         rtf.append(res.realtime_factor)
         fast_plan += res.plan_ms
@@ -337,8 +374,9 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
         "method": (
             "The service (pymavlink backend, config `service` section: telemetry "
             f"{svc.telemetry_rate_hz:g} Hz, setpoints {svc.setpoint_rate_hz:g} Hz, clock "
-            f"`{svc.clock}`) flies each case against the mock SITL in its own process over UDP "
-            "on 127.0.0.1, at speedup 0 (as fast as the mock can go), each bounded to "
+            f"`{svc.clock}`) flies each case as `usv-guidance replay` does: the mock SITL and the "
+            "service as two tasks of one event loop over UDP on 127.0.0.1, at speedup 0 (as fast "
+            "as the mock can go, yielding every tick), each bounded to "
             f"{case_timeout:.0f} s of wall time. Metrics come from the sim's truth track "
             f"re-sampled every {config.planner.step_m:g} m (the offline step), against the "
             "offline kinematic plan of the same planner and seed. *Hull contacts* are the "
