@@ -281,6 +281,7 @@ class GuidanceService:
         self._paused: str | None = None  # "pilot" | "stale" while flying is suspended
         self._own_hold = False  # the service itself commanded HOLD for staleness
         self._expected_modes: set[int] = set()
+        self._mode_known = False  # the first heartbeat's mode is the boat's, nobody's change
         self._target: Setpoint | None = None
         self._obstacles = Obstacles()
         self._geofence = Geofence()
@@ -628,6 +629,10 @@ class GuidanceService:
 
     def _mode_changed(self, state: VehicleState) -> None:
         mode = state.mode
+        if not self._mode_known:
+            self._mode_known = True
+            self._record("mode_change", to=state.mode_name, by="autopilot")
+            return
         if mode in self._expected_modes:
             self._expected_modes.discard(mode)
             self._record("mode_change", to=state.mode_name, by="service")
