@@ -13,6 +13,7 @@ returns fresh, never-overwritten paths for its ``.events.jsonl`` and ``.tlog`` i
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -28,7 +29,9 @@ __all__ = ["EventLog", "RunPaths", "read_events", "run_stem", "new_run_paths", "
 
 
 def json_safe(value: Any) -> Any:
-    """numpy arrays and scalars to lists and floats; NaN/inf to None (JSON has neither)."""
+    """Dataclasses, numpy arrays and scalars as JSON values; NaN/inf to None (JSON has neither)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return json_safe(dataclasses.asdict(value))
     if isinstance(value, Mapping):
         return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple, np.ndarray)):

@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from ..events import json_safe
+
 __all__ = ["PARTS", "machine_info", "git_state", "save_part", "load_parts", "write_report",
            "goals", "jsonable"]
 
@@ -30,24 +32,8 @@ PARTS = ("quality", "speed", "closed-loop", "sweep")
 
 
 # ---------------------------------------------------------------------- data in and out
-def jsonable(obj: Any) -> Any:
-    """Dataclasses, arrays and numpy scalars as JSON values; NaN and inf become None."""
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return jsonable(dataclasses.asdict(obj))
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        x = float(obj)
-        return x if math.isfinite(x) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
+# The event log's converter: dataclasses, arrays, numpy scalars; NaN and inf become None.
+jsonable = json_safe
 
 
 def machine_info() -> dict[str, Any]:

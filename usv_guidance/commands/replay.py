@@ -132,7 +132,7 @@ async def replay(session: Session, scenario: Any, *, speedup: float = 0.0,
     endpoint = parse_endpoint(f"udpin:127.0.0.1:{port}")
     cruise = session.config.service.cruise_speed_m_s
     legs = np.vstack([scenario.start[None, :], scenario.goals])
-    straight = float(np.sum(np.hypot(*np.diff(legs, axis=0).T)))
+    straight = path_length(legs)
     budget = max_sim_s if max_sim_s is not None else 4.0 * straight / cruise + 300.0
     holder: dict[str, Any] = {}
 
