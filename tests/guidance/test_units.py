@@ -69,6 +69,24 @@ def test_tracker_learns_the_ekf_origin_from_a_local_and_global_pair() -> None:
     assert tr.state.origin == pytest.approx((LAT0, LON0), abs=1e-6)
 
 
+def test_tracker_learns_the_ekf_origin_when_the_local_position_comes_first() -> None:
+    # The mock sends a tick's messages by id (LOCAL_POSITION_NED 32 before GLOBAL 33), and two
+    # streams set at different times keep different phases: the pair arrives in either order.
+    tr = VehicleTracker()
+    tr.update(local(1000, 10.0, -20.0), 0.0)
+    changed = tr.update(glob(1040, 10.0, -20.0), 0.0)
+    assert "origin" in changed
+    assert tr.state.origin == pytest.approx((LAT0, LON0), abs=1e-6)
+    assert tr.state.position_ned == pytest.approx([10.0, -20.0])  # still the local one
+
+
+def test_tracker_learns_no_origin_from_positions_of_different_instants() -> None:
+    tr = VehicleTracker()
+    tr.update(local(1000, 10.0, -20.0), 0.0)
+    tr.update(glob(1100, 10.0, -20.0), 0.0)
+    assert tr.state.origin is None
+
+
 def test_tracker_derives_local_positions_when_only_global_ones_arrive() -> None:
     tr = VehicleTracker()
     tr.update(AP.mav.gps_global_origin_encode(int(LAT0 * 1e7), int(LON0 * 1e7), 0, 0), 0.0)

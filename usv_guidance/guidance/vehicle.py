@@ -166,6 +166,7 @@ class VehicleTracker:
     def __init__(self) -> None:
         self.state = VehicleState()
         self._last_global: tuple[float, float, float] | None = None  # boot_s, lat, lon
+        self._last_local: tuple[float, np.ndarray] | None = None  # boot_s, [n, e]
         self._provisional_origin = False
         self._back = 0  # consecutive timestamps far behind the latest (reboot votes)
         self._handlers = {
@@ -211,6 +212,7 @@ class VehicleTracker:
     def _reset(self) -> None:
         self.state = VehicleState(heard=dict(self.state.heard))
         self._last_global = None
+        self._last_local = None
         self._provisional_origin = False
 
     def _heard(self, now: float, *kinds: str) -> dict[str, float]:
@@ -272,6 +274,8 @@ class VehicleTracker:
             )
             changes["heard"] = self._heard(now, "global", "position")
             changed.add("position")
+        elif self._last_local is not None:
+            changed |= self._learn_origin(changes, lat, lon, *self._last_local)
         self.state = replace(s, **changes)
         return changed
 
@@ -289,16 +293,26 @@ class VehicleTracker:
             "heard": self._heard(now, "local", "position"),
         }
         changed = {"position"}
-        if (s.origin is None or self._provisional_origin) and self._last_global is not None:
-            # Learn the EKF origin from a local + global pair of the same instant.
+        self._last_local = (s.time_boot_s, pos)
+        if self._last_global is not None:
             boot_s, lat, lon = self._last_global
-            if abs(boot_s - s.time_boot_s) < 0.05:
-                lat0, lon0 = ned_to_latlon(-pos[0], -pos[1], lat, lon)
-                changes["origin"] = (float(lat0), float(lon0))
-                self._provisional_origin = False
-                changed.add("origin")
+            changed |= self._learn_origin(changes, lat, lon, boot_s, pos)
         self.state = replace(s, **changes)
         return changed
+
+    def _learn_origin(self, changes: dict[str, object], lat: float, lon: float,
+                      other_boot_s: float, pos: np.ndarray) -> set[str]:
+        """Learn the EKF origin from a local + global pair of the same instant (within a
+        tick or two), whichever of the two came last: the pair's order depends on the
+        streams' phases. ``other_boot_s``: the boot time of the earlier of the two."""
+        if not (self.state.origin is None or self._provisional_origin):
+            return set()
+        if abs(other_boot_s - self.state.time_boot_s) >= 0.05:
+            return set()
+        lat0, lon0 = ned_to_latlon(-pos[0], -pos[1], lat, lon)
+        changes["origin"] = (float(lat0), float(lon0))
+        self._provisional_origin = False
+        return {"origin"}
 
     def _attitude(self, msg: mavlink.MAVLink_message, now: float) -> set[str]:
         self.state = replace(self.state, heading_deg=math.degrees(msg.yaw) % 360.0)
