@@ -21,7 +21,7 @@ from usv_guidance.sim.server import build_autopilot
 from usv_guidance.testing.inmemory import InMemoryLink
 
 WALL_TIMEOUT_S = 60
-SET_MODE, ARM_DISARM, SET_INTERVAL = 176, 400, 511
+SET_MODE, ARM_DISARM, SET_INTERVAL, REQUEST_MESSAGE = 176, 400, 511, 512
 GLOBAL_POSITION_INT, LOCAL_POSITION_NED = 33, 32
 
 
@@ -49,11 +49,14 @@ class Flight:
 
 
 def fly(scenario: Any, *, hooks: tuple[Callable[[InMemoryLink, GuidanceService], None], ...]
-        = (), max_sim_s: float = 200.0, **service: Any) -> Flight:
-    """run() as the commands do (set GUIDED, arm, fly the given mission), over memory."""
+        = (), max_sim_s: float = 200.0, lose: Callable[[Any], bool] | None = None,
+        **service: Any) -> Flight:
+    """run() as the commands do (set GUIDED, arm, fly the given mission), over memory;
+    ``lose``: which of the autopilot's messages the link loses."""
     cfg = load_config()
     svc_cfg = dataclasses.replace(cfg.service, **service)
     link = InMemoryLink(build_autopilot(scenario, cfg.sim), max_sim_s=max_sim_s)
+    link.lose = lose
     records: list[dict[str, Any]] = []
 
     async def go() -> RunReport:
@@ -103,6 +106,27 @@ def test_mission_complete_applies_the_end_action(scenario) -> None:
     # nothing streamed once the last leg was reached
     done = f.of_type("mission_complete")[0]["time_boot_s"]
     assert not [t for t in f.setpoint_times() if t > done + 0.1]
+
+
+# ---------------------------------------------------------------------- the EKF origin
+def test_the_ekf_origin_is_asked_for_again_when_its_answer_is_lost(scenario) -> None:
+    """No GLOBAL_POSITION_INT (nothing to learn the origin from) and the first two
+    GPS_GLOBAL_ORIGIN lost (the boot broadcast, the answer to the first request): the service
+    asks again while it waits, and flies."""
+    origins: list[float] = []
+
+    def lose(msg: Any) -> bool:
+        if msg.get_type() == "GPS_GLOBAL_ORIGIN":
+            origins.append(msg.time_usec / 1e6)
+            return len(origins) <= 2
+        return msg.get_type() == "GLOBAL_POSITION_INT"
+
+    f = fly(scenario, lose=lose)
+    assert len(origins) >= 3, origins
+    assert f.report.outcome == "reached", f.report.reason
+    asked = f.commands_after(0.0, REQUEST_MESSAGE)
+    assert len(asked) >= 2 and asked[1] - asked[0] >= 2.0, asked  # asked again, not hammered
+    assert f.of_type("waiting_origin")
 
 
 # ---------------------------------------------------------------------- pilot override

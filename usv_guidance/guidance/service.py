@@ -188,6 +188,8 @@ class RunReport:
 # A boat slower than this fraction of its cruise speed still gets a planner step per the time
 # one step takes at that speed, so a stall is seen by the trap test.
 _STALL_FRACTION = 0.5
+# While the EKF origin is awaited, GPS_GLOBAL_ORIGIN is asked for again this often (s).
+_ORIGIN_ASK_S = 2.5
 _SUBSCRIBER_QUEUE = 10_000  # events kept for a slow events() consumer before the oldest go
 
 
@@ -702,8 +704,16 @@ class GuidanceService:
         if not readiness(self.backend.state).origin:
             self._record("waiting_origin", waiting_for=list(readiness(
                 self.backend.state).waiting_for()))
-        await self._wait_for(lambda s: readiness(s).origin, self._boot_timeout(),
-                             "the autopilot's EKF origin is unknown")
+        timeout = self._boot_timeout()
+        deadline = self.clock.now() + timeout if timeout > 0 else math.inf
+        # The one request of request_telemetry, or its answer, may be lost on a bad link: ask
+        # again in the same task (no command of ours waits for an ACK beside it).
+        while not readiness(self.backend.state).origin:
+            left = deadline - self.clock.now()
+            if left <= 0:
+                raise CommandRejected("wait", "TIMEOUT", "the autopilot's EKF origin is unknown")
+            if not await self._until(lambda s: readiness(s).origin, min(_ORIGIN_ASK_S, left)):
+                await self.backend.request_origin()
         origin = self.backend.state.origin
         assert origin is not None
         return origin

@@ -20,8 +20,9 @@ autopilot's time::
 
 Tests watch and steer the flight through :attr:`InMemoryLink.hooks` (called with the link after
 every tick, in sim time), :attr:`InMemoryLink.received` (every message the autopilot got from
-the service, with the sim time) and :meth:`InMemoryLink.gcs_command` (a COMMAND_LONG from a
-ground station, as a pilot or an operator would send).
+the service, with the sim time), :attr:`InMemoryLink.lose` (which of the autopilot's messages
+the link loses) and :meth:`InMemoryLink.gcs_command` (a COMMAND_LONG from a ground station,
+as a pilot or an operator would send).
 """
 
 from __future__ import annotations
@@ -105,6 +106,8 @@ class InMemoryLink:
         self.hooks: list[Callable[[InMemoryLink], None]] = []
         self.received: list[tuple[float, mavlink.MAVLink_message]] = []
         self.max_sim_s = max_sim_s
+        # A lossy link in one direction: autopilot messages for which this is true are lost.
+        self.lose: Callable[[mavlink.MAVLink_message], bool] | None = None
         self._stop = False
 
     @property
@@ -151,7 +154,10 @@ class InMemoryLink:
             while not self._stop and (end_us is None or ap.t_us < end_us):
                 self._apply_inbound()
                 ap.step()
-                self.transport.deliver(self._codec.encode_all(ap.outgoing(self.link_id)))
+                out = ap.outgoing(self.link_id)
+                if self.lose is not None:
+                    out = (m for m in out if not self.lose(m))
+                self.transport.deliver(self._codec.encode_all(out))
                 if self._gcs_link is not None:
                     for _ in ap.outgoing(self._gcs_link):  # nobody reads the GCS link
                         pass

@@ -10,6 +10,7 @@ raise :class:`CommandRejected` (MAV_RESULT name, or TIMEOUT) otherwise.
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
 from abc import ABC, abstractmethod
 from collections.abc import AsyncIterator, Callable
@@ -25,6 +26,8 @@ from ..vehicle import Clock, VehicleState, VehicleTracker
 
 __all__ = ["Setpoint", "VehicleBackend", "ChangeCallback", "TYPE_MASK_POSITION",
            "TYPE_MASK_VELOCITY"]
+
+log = logging.getLogger(__name__)
 
 ChangeCallback = Callable[[frozenset[str], VehicleState], None]
 
@@ -120,6 +123,19 @@ class VehicleBackend(ABC):
     @abstractmethod
     async def request_telemetry(self, rate_hz: float) -> str:
         """Ask for position/attitude streams; return how ("interval" or "stream")."""
+
+    async def request_origin(self) -> bool:
+        """Ask once for GPS_GLOBAL_ORIGIN (MAV_CMD_REQUEST_MESSAGE(49)); the answer updates the
+        tracker. False when refused or unanswered, which is no error: a just-booted autopilot
+        has no origin yet and a lossy link loses the request or its answer (the service asks
+        again while it waits, and the tracker may learn the origin from the positions)."""
+        try:
+            await self.command(mavlink.MAV_CMD_REQUEST_MESSAGE,
+                               mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, name="REQUEST_MESSAGE(49)")
+        except CommandRejected as exc:
+            log.info("GPS_GLOBAL_ORIGIN not available: %s", exc)
+            return False
+        return True
 
     async def request_ais(self, rate_hz: float, telemetry_rate_hz: float) -> str:
         """Ask for AIS_VESSEL (message 301) at ``rate_hz``; return how, or "unsupported"

@@ -285,12 +285,7 @@ class CodecBackend(VehicleBackend):
                 self.send(self._mav.request_data_stream_encode(
                     ts, tc, stream, max(1, round(rate_hz)), 1))
             how = "stream"
-        # The EKF origin for LOCAL_NED <-> lat/lon; best effort (it is learned otherwise).
-        try:
-            await self.command(mavlink.MAV_CMD_REQUEST_MESSAGE,
-                               mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, name="REQUEST_MESSAGE(49)")
-        except CommandRejected as exc:
-            log.info("GPS_GLOBAL_ORIGIN not available: %s", exc)
+        await self.request_origin()  # best effort: asked again while waited for, or learned
         return how
 
     async def request_ais(self, rate_hz: float, telemetry_rate_hz: float) -> str:

@@ -272,11 +272,7 @@ class MavsdkBackend(VehicleBackend):
             except CommandRejected as exc:
                 log.info("telemetry rate not set: %s", exc)
                 return "default"
-        try:
-            await self.command(mavlink.MAV_CMD_REQUEST_MESSAGE,
-                               mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, name="REQUEST_MESSAGE(49)")
-        except CommandRejected as exc:
-            log.info("GPS_GLOBAL_ORIGIN not available: %s", exc)
+        await self.request_origin()  # best effort: asked again while waited for, or learned
         return "interval"
 
     async def _download(self, fetch: Any, mission_type: int, what: str) -> list[MissionItem]:
