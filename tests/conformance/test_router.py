@@ -141,9 +141,8 @@ def _assert_unconfused(flight: Any, gcs: GroundStation) -> None:
     # The ground station was answered, all along, and those answers reached the service too.
     assert gcs.acks[(176, 4)] > 20 and gcs.acks[(400, 3)] > 20, gcs.acks
     assert gcs.params > 0 and gcs.others > 0
-    # the run's closing record (a heartbeat showing the exit HOLD may still land after it)
-    stop = next(r for r in reversed(flight.records) if r["type"] == "stop")
-    assert stop["counters"]["addressed_elsewhere"] > 40
+    stop = flight.records[-1]
+    assert stop["type"] == "stop" and stop["counters"]["addressed_elsewhere"] > 40
     # Its own commands worked, and no answer of the ground station's was taken as its own.
     assert flight.first("telemetry")["method"] == "interval"
     assert flight.first("armed") is not None

@@ -15,6 +15,7 @@ from usv_guidance.config import load_config
 from usv_guidance.guidance.events import Event
 from usv_guidance.guidance.service import GuidanceService, RunReport
 from usv_guidance.guidance.vehicle import RoverMode
+from usv_guidance.mavlink.codec import MavlinkCodec
 from usv_guidance.scenario import mission_from_scenario
 from usv_guidance.scenario.mission import Mission
 from usv_guidance.sim.server import build_autopilot
@@ -106,6 +107,32 @@ def test_mission_complete_applies_the_end_action(scenario) -> None:
     # nothing streamed once the last leg was reached
     done = f.of_type("mission_complete")[0]["time_boot_s"]
     assert not [t for t in f.setpoint_times() if t > done + 0.1]
+
+
+def test_stop_is_the_last_record_when_a_heartbeat_lands_at_close(scenario) -> None:
+    """A heartbeat showing another mode reaches the receive loop right as the service says
+    goodbye (after the run's ``stop`` is written): it is not recorded after ``stop``."""
+    autopilot = MavlinkCodec(1, 1)
+    done = {"wrapped": False, "heard": False}
+
+    def heartbeat_at_goodbye(lk: InMemoryLink, svc: GuidanceService) -> None:
+        if done["wrapped"]:
+            return
+        send = lk.transport.send
+
+        def send_then_hear(data: bytes) -> None:
+            send(data)
+            if b"usv-guidance: reached" in data and not done["heard"]:  # the closing text
+                done["heard"] = True
+                lk.transport.deliver(autopilot.encode(autopilot.mav.heartbeat_encode(
+                    11, 3, 1, RoverMode.MANUAL, 4)))
+
+        lk.transport.send = send_then_hear  # type: ignore[method-assign]
+        done["wrapped"] = True
+
+    f = fly(scenario, hooks=(heartbeat_at_goodbye,))
+    assert f.report.outcome == "reached" and done["heard"]
+    assert f.records[-1]["type"] == "stop", [r["type"] for r in f.records[-3:]]
 
 
 # ---------------------------------------------------------------------- the EKF origin

@@ -427,6 +427,9 @@ class GuidanceService:
         try:
             async with asyncio.timeout(self.config.shutdown_timeout_s):
                 await self._end_flying()
+                # The receive loop runs on (the tracker, the counters) but records nothing more:
+                # ``stop`` is the run's last record even when a heartbeat lands after it.
+                self.backend.on_change = None
                 self._record("stop", outcome=self.report.outcome, reason=self.report.reason,
                              setpoints_sent=self.report.setpoints_sent,
                              counters=self.backend.counters())
