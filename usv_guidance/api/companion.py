@@ -21,6 +21,7 @@ from ..config import Config
 from ..errors import ConfigError
 from ..guidance.backends import BACKENDS as _BACKEND_MODULES
 from ..guidance.backends import backend_class
+from ..guidance.backends.base import LinkOptions
 from ..guidance.backends.mavsdk import mavsdk_url
 from ..guidance.events import Event, EventLog, RunPaths, new_run_paths
 from ..guidance.service import GuidanceService, RunReport
@@ -167,16 +168,7 @@ class Companion:
             options["transport"] = self._transport
         self.backend = backend_class(s.backend)(
             s.endpoint if s.endpoint is not None else parse_endpoint("udpin:127.0.0.1:0"),
-            clock=clock,
-            autopilot=(cfg.autopilot_sysid, cfg.autopilot_compid),
-            source=(cfg.source_sysid, cfg.source_compid),
-            signing_key=s.signing_key,
-            signing_required=cfg.signing_required,
-            command_timeout_s=cfg.command_timeout_s,
-            command_retries=cfg.command_retries,
-            connect_timeout_s=cfg.connect_timeout_s,
-            **options,
-        )
+            clock=clock, options=LinkOptions.from_service(cfg, s.signing_key), **options)
         await self._stack.enter_async_context(self.backend)
         events = self._open_logs()
         self.service = GuidanceService(

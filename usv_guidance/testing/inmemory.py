@@ -33,6 +33,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..errors import LinkError
+from ..guidance.backends.base import LinkOptions
 from ..guidance.backends.codec import CodecBackend
 from ..guidance.vehicle import AutopilotClock, Clock
 from ..mavlink.codec import MavlinkCodec, mavlink
@@ -119,15 +120,8 @@ class InMemoryLink:
         """The service's codec backend (``pymavlink``) on this link, as the commands build it
         from the ``service:`` config (ids, command timeout and retries); the clock follows the
         autopilot unless given."""
-        return CodecBackend(
-            self.transport.endpoint,
-            clock=clock or AutopilotClock(),
-            autopilot=(config.autopilot_sysid, config.autopilot_compid),
-            source=(config.source_sysid, config.source_compid),
-            command_timeout_s=config.command_timeout_s,
-            command_retries=config.command_retries,
-            transport=self.transport,
-        )
+        return CodecBackend(self.transport.endpoint, clock=clock or AutopilotClock(),
+                            options=LinkOptions.from_service(config), transport=self.transport)
 
     def gcs_command(self, command: int, *params: float, on_service_link: bool = False) -> None:
         """A COMMAND_LONG from a ground station (sysid 255), applied at once: on its own link,

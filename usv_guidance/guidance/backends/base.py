@@ -24,7 +24,7 @@ from ...mavlink.codec import mavlink
 from ...mavlink.missions import MissionItem
 from ..vehicle import Clock, VehicleState, VehicleTracker
 
-__all__ = ["Setpoint", "VehicleBackend", "ChangeCallback", "TYPE_MASK_POSITION",
+__all__ = ["Setpoint", "LinkOptions", "VehicleBackend", "ChangeCallback", "TYPE_MASK_POSITION",
            "TYPE_MASK_VELOCITY"]
 
 log = logging.getLogger(__name__)
@@ -58,17 +58,44 @@ class Setpoint:
         return TYPE_MASK_POSITION if self.kind == "position" else TYPE_MASK_VELOCITY
 
 
+@dataclass(frozen=True)
+class LinkOptions:
+    """Who is who on the link and how commands are retried: the same for every backend (a
+    backend that cannot do one, e.g. MAVSDK and signing, refuses it)."""
+
+    autopilot: tuple[int, int] = (1, 1)  # sysid, compid listened to and commanded
+    source: tuple[int, int] = (1, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)  # ours
+    signing_key: bytes | None = None
+    signing_required: bool = False  # refuse unsigned packets
+    command_timeout_s: float = 1.0  # per try
+    command_retries: int = 3
+    connect_timeout_s: float = 5.0  # to open the transport
+
+    @classmethod
+    def from_service(cls, cfg: Any, signing_key: bytes | None = None) -> LinkOptions:
+        """From the ``service:`` config section (its ids, timeouts and retries)."""
+        return cls(autopilot=(cfg.autopilot_sysid, cfg.autopilot_compid),
+                   source=(cfg.source_sysid, cfg.source_compid), signing_key=signing_key,
+                   signing_required=cfg.signing_required,
+                   command_timeout_s=cfg.command_timeout_s,
+                   command_retries=cfg.command_retries, connect_timeout_s=cfg.connect_timeout_s)
+
+
 class VehicleBackend(ABC):
     """What the service needs from the autopilot link (see the module docstring)."""
 
     name = "base"
     records_tlog = True  # whether the backend can write the run's .tlog
-    command_timeout_s = 1.0
-    command_retries = 3
 
-    def __init__(self, clock: Clock, tracker: VehicleTracker) -> None:
+    def __init__(self, clock: Clock, tracker: VehicleTracker, options: LinkOptions) -> None:
         self.clock = clock
         self.tracker = tracker
+        self.options = options
+        self.target = options.autopilot
+        self.source = options.source
+        self.command_timeout_s = options.command_timeout_s
+        self.command_retries = options.command_retries
+        self.connect_timeout_s = options.connect_timeout_s
         self.on_change: ChangeCallback | None = None
         self.on_message: Callable[[Any], None] | None = None  # every decoded message
         self.setpoints_sent = 0

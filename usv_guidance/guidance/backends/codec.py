@@ -26,7 +26,7 @@ from ...mavlink.connection import Endpoint, Transport, open_transport
 from ...mavlink.missions import MissionItem, download_items
 from ...mavlink.tlog import TlogWriter
 from ..vehicle import AutopilotClock, Clock, VehicleState, VehicleTracker
-from .base import Setpoint, VehicleBackend
+from .base import LinkOptions, Setpoint, VehicleBackend
 
 __all__ = ["CodecBackend"]
 
@@ -57,40 +57,23 @@ def _result_name(code: int) -> str:
 class CodecBackend(VehicleBackend):
     name = "pymavlink"  # the name users pick (--backend, backend=): kept as a user contract
 
-    def __init__(
-        self,
-        endpoint: Endpoint,
-        *,
-        clock: Clock,
-        tracker: VehicleTracker | None = None,
-        autopilot: tuple[int, int] = (1, 1),
-        source: tuple[int, int] = (1, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER),
-        signing_key: bytes | None = None,
-        signing_required: bool = False,
-        tlog: TlogWriter | None = None,
-        command_timeout_s: float = 1.0,
-        command_retries: int = 3,
-        connect_timeout_s: float = 5.0,
-        transport: Transport | None = None,
-    ) -> None:
+    def __init__(self, endpoint: Endpoint, *, clock: Clock, options: LinkOptions | None = None,
+                 tracker: VehicleTracker | None = None, tlog: TlogWriter | None = None,
+                 transport: Transport | None = None) -> None:
         """``transport``: an already open link (an in-memory one in tests) instead of opening
         ``endpoint``, which then only names it in messages."""
-        super().__init__(clock, tracker or VehicleTracker())
+        options = options or LinkOptions()
+        super().__init__(clock, tracker or VehicleTracker(), options)
         self.endpoint = endpoint
-        self.target = autopilot
-        self.source = source
         self.addressed_elsewhere = 0  # answers the autopilot sent to another client
         self.codec = MavlinkCodec(
-            source[0],
-            source[1],
-            signing_key=signing_key,
-            accept_unsigned=not signing_required,
-            source_filter=SourceFilter(*autopilot),
+            options.source[0],
+            options.source[1],
+            signing_key=options.signing_key,
+            accept_unsigned=not options.signing_required,
+            source_filter=SourceFilter(*options.autopilot),
         )
         self.tlog = tlog
-        self.command_timeout_s = command_timeout_s
-        self.command_retries = command_retries
-        self.connect_timeout_s = connect_timeout_s
         self.transport: Transport | None = transport
         self._waiters: list[tuple[Callable[[mavlink.MAVLink_message], bool],
                                   asyncio.Future[mavlink.MAVLink_message]]] = []

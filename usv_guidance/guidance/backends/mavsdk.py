@@ -29,7 +29,7 @@ from ...mavlink.codec import mavlink
 from ...mavlink.connection import Endpoint
 from ...mavlink.missions import MissionItem
 from ..vehicle import AutopilotClock, Clock, VehicleState, VehicleTracker
-from .base import Setpoint, VehicleBackend
+from .base import LinkOptions, Setpoint, VehicleBackend
 
 __all__ = ["MavsdkBackend", "mavsdk_url"]
 
@@ -71,32 +71,15 @@ class MavsdkBackend(VehicleBackend):
     name = "mavsdk"
     records_tlog = False  # MAVSDK hands out no raw packets
 
-    def __init__(
-        self,
-        endpoint: Endpoint,
-        *,
-        clock: Clock,
-        tracker: VehicleTracker | None = None,
-        autopilot: tuple[int, int] = (1, 1),
-        source: tuple[int, int] = (1, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER),
-        signing_key: bytes | None = None,
-        signing_required: bool = False,
-        tlog: Any = None,
-        command_timeout_s: float = 1.0,
-        command_retries: int = 3,
-        connect_timeout_s: float = 30.0,
-    ) -> None:
-        super().__init__(clock, tracker or VehicleTracker())
-        if signing_key is not None or signing_required:
+    def __init__(self, endpoint: Endpoint, *, clock: Clock, options: LinkOptions | None = None,
+                 tracker: VehicleTracker | None = None, tlog: Any = None) -> None:
+        options = options or LinkOptions()
+        super().__init__(clock, tracker or VehicleTracker(), options)
+        if options.signing_key is not None or options.signing_required:
             raise ConfigError("<config>", "service.signing_key_file",
                               "MAVLink 2 signing needs the pymavlink backend")
         self.endpoint = endpoint
         self.url = mavsdk_url(endpoint)
-        self.target = autopilot
-        self.source = source
-        self.command_timeout_s = command_timeout_s
-        self.command_retries = command_retries
-        self.connect_timeout_s = connect_timeout_s
         self._mavsdk: Any = None
         self._system: Any = None
         self._direct: Any = None  # async plugin (subscriptions, commands)
