@@ -72,14 +72,6 @@ class GuidedMixin:
         else:
             self.nav.update_stop(est, lim)
 
-    def _run_rtl(self, est: Estimate, lim: NavLimits) -> None:
-        if self._rtl_reached:
-            self.loiter(est, lim)
-        elif self.navigate(est, lim):
-            self._rtl_reached = True
-            self.send_text(INFO, "Reached destination")
-            self.start_loiter()
-
     def _guided_timeout_us(self) -> int:
         return int(max(self.params["GUID_TIMEOUT"], 0.1) * 1e6)
 
