@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -19,25 +17,18 @@ from usv_guidance.planner.kinematic import run
 from usv_guidance.planner.obstacles import Obstacles
 from usv_guidance.planner.potential import field_at
 
+from .purity import loaded_with
+
 CFG = PlannerConfig()
 GOAL = np.array([900.0, 900.0])
 ONE = Obstacles.from_shapes([((300.0, 300.0), 30.0)])
 
 
 def test_pure_core_imports_no_io() -> None:
-    code = (
-        "import sys\n"
-        "import usv_guidance.planner.potential, usv_guidance.planner.trap\n"
-        "import usv_guidance.planner.pso, usv_guidance.planner.apf\n"
-        "import usv_guidance.planner.kinematic, usv_guidance.planner.metrics\n"
-        "import usv_guidance.planner.visibility, usv_guidance.planner.geometry\n"
-        "bad = [m for m in ('asyncio', 'pymavlink', 'yaml', 'matplotlib', 'usv_guidance.bench',\n"
-        "                   'pyswarms', 'extremitypathfinder') if m in sys.modules]\n"
-        "print(bad)\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=60, check=True)
-    assert out.stdout.strip() == "[]"
+    core = [f"usv_guidance.planner.{m}" for m in (
+        "potential", "trap", "pso", "apf", "kinematic", "metrics", "visibility", "geometry")]
+    assert loaded_with(core, ("asyncio", "pymavlink", "yaml", "matplotlib", "usv_guidance.bench",
+                              "pyswarms", "extremitypathfinder")) == []
 
 
 @pytest.mark.parametrize("name", PLANNERS)

@@ -22,6 +22,8 @@ from usv_guidance.planner.traffic import (
 from usv_guidance.planner.traffic_planner import ColregsPlanner
 from usv_guidance.planner.traffic_run import run_with_traffic
 
+from .purity import loaded_with
+
 CFG = PlannerConfig()
 START, GOAL = (0.0, 0.0), (600.0, 0.0)
 
@@ -168,17 +170,7 @@ def test_no_vessels_is_the_base_planner() -> None:
 
 
 def test_traffic_core_imports_no_io() -> None:
-    import subprocess
-    import sys
-
-    code = (
-        "import sys\n"
-        "import usv_guidance.planner.traffic, usv_guidance.planner.colregs\n"
-        "import usv_guidance.planner.traffic_planner, usv_guidance.planner.traffic_run\n"
-        "bad = [m for m in ('asyncio', 'socket', 'pymavlink', 'yaml', 'matplotlib',\n"
-        "                   'usv_guidance.bench', 'usv_guidance.sim') if m in sys.modules]\n"
-        "print(bad)\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=60, check=True)
-    assert out.stdout.strip() == "[]"
+    core = [f"usv_guidance.planner.{m}" for m in (
+        "traffic", "colregs", "traffic_planner", "traffic_run")]
+    assert loaded_with(core, ("asyncio", "socket", "pymavlink", "yaml", "matplotlib",
+                              "usv_guidance.bench", "usv_guidance.sim")) == []
