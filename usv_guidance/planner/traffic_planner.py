@@ -34,6 +34,7 @@ import numpy as np
 from .apf import Planner, PlannerStep
 from .colregs import (
     ColregsConfig,
+    Encounter,
     classify,
     relative_bearing,
     required_action,
@@ -52,33 +53,26 @@ _CPA_PENALTY = 10000.0  # and passing nearer than min_cpa_m more than anything
 
 
 @dataclass(frozen=True)
-class EncounterEvent:
-    """One encounter record; data, never a print.
+class EncounterEvent(Encounter):
+    """One encounter record: an :class:`~.colregs.Encounter` decision (vessel, situation,
+    role, cpa_m, tcpa_s, action), when and where it was taken; data, never a print.
 
     kind ``encounter`` (started, or its action changed) or ``encounter_ended``; step and t as
-    the planner's escape events; position own ship's; vessel, situation, role, cpa_m, tcpa_s,
-    action as :class:`~.colregs.Encounter`; range_m the present distance to the vessel.
+    the planner's escape events; position own ship's; range_m the present distance to the
+    vessel.
     """
 
     kind: str
     step: int
     t: float
     position: tuple[float, float]
-    vessel: str
-    situation: str
-    role: str
-    cpa_m: float
-    tcpa_s: float
-    action: str
     range_m: float
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-safe dict."""
         return {"kind": self.kind, "step": int(self.step), "t": float(self.t),
                 "position": [float(self.position[0]), float(self.position[1])],
-                "vessel": self.vessel, "situation": self.situation, "role": self.role,
-                "cpa_m": float(self.cpa_m), "tcpa_s": float(self.tcpa_s),
-                "action": self.action, "range_m": float(self.range_m)}
+                **super().to_dict(), "range_m": float(self.range_m)}
 
 
 @dataclass
@@ -290,9 +284,9 @@ class ColregsPlanner(_TrafficPlanner):
 
     def _event(self, kind: str, q: np.ndarray, t: float, name: str, act: _Active,
                cpa: float, tcpa: float, rng: float) -> EncounterEvent:
-        return EncounterEvent(kind, self._k, t, (float(q[0]), float(q[1])), name,
-                              act.situation, act.role, float(cpa), float(tcpa), act.action,
-                              float(rng))
+        return EncounterEvent(name, act.situation, act.role, float(cpa), float(tcpa), act.action,
+                              kind=kind, step=self._k, t=t, position=(float(q[0]), float(q[1])),
+                              range_m=float(rng))
 
     # -------------------------------------------------------------- the choice
     def _choose(self, q: np.ndarray, heading: np.ndarray, desired: np.ndarray, speed: float,
