@@ -8,20 +8,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import sys
-import tempfile
-from collections.abc import Callable
 from pathlib import Path
-from typing import IO
 
 from ..api import plan
 from ..config import load_config
-from ..errors import ConfigError
 from ..planner.apf import PLANNERS
 from ..planner.kinematic import RunResult
 from ..scenario import load_scenario
 from ..schema import replace_nested
+from ._flags import require_matplotlib, write_atomic
 
 __all__ = ["register", "main"]
 
@@ -50,26 +45,21 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def main(args: argparse.Namespace) -> int:
     if args.plot is not None:
-        try:
-            import matplotlib  # noqa: F401
-        except ModuleNotFoundError:
-            print("usv-guidance plan: error: --plot needs matplotlib; install it with "
-                  "`pip install usv-guidance[plot]`", file=sys.stderr)
-            return 2
+        require_matplotlib("--plot")
     scenario = load_scenario(args.scenario)
     config = load_config(args.config)
     result = plan(scenario, args.planner, config, seed=args.seed)
     if args.json is not None:
-        _write_atomic(args.json, lambda f: json.dump(result.to_dict(), f, indent=1))
+        write_atomic(args.json, lambda f: json.dump(result.to_dict(), f, indent=1))
     if args.events is not None:
-        _write_atomic(args.events, lambda f: f.writelines(
+        write_atomic(args.events, lambda f: f.writelines(
             json.dumps(e.to_dict()) + "\n" for e in result.events))
     if args.plot is not None:
         from .plotting import plot_run
 
         planner_cfg = replace_nested(config.planner, scenario.planner_overrides,
                                      source=scenario.source, key="planner")
-        _write_atomic(args.plot, lambda f: plot_run(result, scenario, planner_cfg, f),
+        write_atomic(args.plot, lambda f: plot_run(result, scenario, planner_cfg, f),
                       binary=True)
     print(_summary(scenario.name, result))
     return 0 if result.reached else 1
@@ -91,22 +81,3 @@ def _summary(name: str, r: RunResult) -> str:
         f"sum {r.heading_change_sum_deg:.0f} deg / max {r.heading_change_max_deg:.1f} deg"
         f"{among}, {r.compute_s * 1e3:.0f} ms"
     )
-
-
-def _write_atomic(path: Path, write: Callable[[IO], None], *, binary: bool = False) -> None:
-    """Write through a temporary file in the same directory, then rename over ``path``."""
-    directory = path.parent if str(path.parent) else Path(".")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    except OSError as exc:
-        raise ConfigError(str(path), "", f"cannot write: {exc.strerror}") from None
-    try:
-        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})
-                       ) as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise ConfigError(str(path), "", f"cannot write: {exc.strerror}") from None
-        raise

@@ -35,8 +35,8 @@ from ..api.replay import AUTOPILOTS, REAL_SPEEDUP, replay_real_session, replay_s
 from ..errors import ConfigError
 from ..planner.apf import EscapeEvent
 from ..scenario import load_scenario
+from ._flags import require_matplotlib, write_atomic
 from ._session import add_common_arguments, prepare, print_record, stop_on_signals
-from .plan import _write_atomic
 
 __all__ = ["register", "main"]
 
@@ -86,11 +86,7 @@ def main(args: argparse.Namespace) -> int:
     if args.max_sim_s is not None and not (args.max_sim_s > 0 and math.isfinite(args.max_sim_s)):
         raise ConfigError("<cli>", "--max-sim-s", f"expected a number > 0, got {args.max_sim_s}")
     if args.plot is not None:
-        try:
-            import matplotlib  # noqa: F401
-        except ModuleNotFoundError:
-            raise ConfigError("<cli>", "--plot", "needs matplotlib (pip install "
-                              "'usv-guidance[plot]')") from None
+        require_matplotlib("--plot")
     scenario = load_scenario(args.scenario)
     session = prepare(args, mission_path=args.scenario, name=f"replay-{scenario.name}",
                       connect=None)
@@ -109,16 +105,16 @@ def main(args: argparse.Namespace) -> int:
                                             max_sim_s=args.max_sim_s, on_record=print_record,
                                             guard=stop_on_signals))
     if args.json is not None:
-        _write_atomic(args.json, lambda f: json.dump(result, f, indent=1))
+        write_atomic(args.json, lambda f: json.dump(result, f, indent=1))
     if args.events is not None:
-        _write_atomic(args.events, lambda f: f.writelines(
+        write_atomic(args.events, lambda f: f.writelines(
             json.dumps(e) + "\n" for e in result["events"]))
     if args.plot is not None:
         from .plotting import plot_run
 
         run_result = _as_run_result(result)
         cfg = session.planner_config
-        _write_atomic(args.plot, lambda f: plot_run(run_result, scenario, cfg, f), binary=True)
+        write_atomic(args.plot, lambda f: plot_run(run_result, scenario, cfg, f), binary=True)
     print(_summary(result))
     sys.stdout.flush()
     return 0 if result["reached"] else 1
