@@ -61,23 +61,19 @@ def test_tracker_keeps_the_autopilots_last_statustext() -> None:
     assert tr.state.statustext == "Crash: Disarming"
 
 
-def test_tracker_learns_the_ekf_origin_from_a_local_and_global_pair() -> None:
-    tr = VehicleTracker()
-    tr.update(glob(1000, 10.0, -20.0), 0.0)
-    changed = tr.update(local(1000, 10.0, -20.0), 0.0)
-    assert "origin" in changed
-    assert tr.state.origin == pytest.approx((LAT0, LON0), abs=1e-6)
-
-
-def test_tracker_learns_the_ekf_origin_when_the_local_position_comes_first() -> None:
+@pytest.mark.parametrize("pair", [
+    (glob(1000, 10.0, -20.0), local(1000, 10.0, -20.0)),
     # The mock sends a tick's messages by id (LOCAL_POSITION_NED 32 before GLOBAL 33), and two
-    # streams set at different times keep different phases: the pair arrives in either order.
+    # streams set at different times keep different phases: the pair comes in either order.
+    (local(1000, 10.0, -20.0), glob(1040, 10.0, -20.0)),
+], ids=["same-instant", "local-first"])
+def test_tracker_learns_the_ekf_origin_from_a_local_and_global_pair(pair) -> None:
     tr = VehicleTracker()
-    tr.update(local(1000, 10.0, -20.0), 0.0)
-    changed = tr.update(glob(1040, 10.0, -20.0), 0.0)
+    tr.update(pair[0], 0.0)
+    changed = tr.update(pair[1], 0.0)
     assert "origin" in changed
     assert tr.state.origin == pytest.approx((LAT0, LON0), abs=1e-6)
-    assert tr.state.position_ned == pytest.approx([10.0, -20.0])  # still the local one
+    assert tr.state.position_ned == pytest.approx([10.0, -20.0])  # the local one
 
 
 def test_tracker_learns_no_origin_from_positions_of_different_instants() -> None:
