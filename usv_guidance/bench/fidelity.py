@@ -37,9 +37,11 @@ from ..geo import latlon_to_ned, ned_to_latlon
 from ..scenario import DEFAULT_ORIGIN, Scenario, load_scenario
 from ..sim import SimConfig
 from ..sim.server import MockSitl
+from .open_loop import Setpoints, fly_open_loop, setpoints_from_tlog
 
-__all__ = ["MANOEUVRES", "MISSION", "Launcher", "Manoeuvre", "Track", "fly_mock", "fly_real",
-           "fly_url", "compare", "by_time", "by_arc", "end_time", "run"]
+__all__ = ["MANOEUVRES", "MISSION", "OPEN", "NAMES", "Launcher", "Manoeuvre", "Track",
+           "fly_mock", "fly_mock_open", "fly_real", "fly_url", "compare", "by_time", "by_arc",
+           "end_time", "run"]
 
 _REPO = Path(__file__).resolve().parents[2]
 SCENARIO_DIR = _REPO / "configs" / "scenarios"
@@ -113,6 +115,10 @@ MANOEUVRES: dict[str, Manoeuvre] = {m.name: m for m in (
               _within(0.0, 3.0, 2.0, after_s=20.0)),
 )}
 MISSION = "u_trap"
+# The same mission judged on the water alone: the setpoints the service sent to real SITL,
+# flown open-loop on the mock at the same sim times (bench/open_loop.py), compared by time.
+OPEN = f"{MISSION}_open"
+NAMES = (*MANOEUVRES, MISSION, OPEN)
 
 
 # ---------------------------------------------------------------------------------- the driver
@@ -128,7 +134,7 @@ class _Link:
         self.sim_s = 0.0
         self.armed = False
         self.mode = -1
-        self.simstate: list[tuple[float, float, float]] = []  # (sim s, lat, lon)
+        self.simstate: list[tuple[float, float, float, float]] = []  # (sim s, lat, lon, yaw)
         self.reached: list[float] = []  # sim times of MISSION_ITEM_REACHED
         self.local = (0.0, 0.0)  # LOCAL_POSITION_NED: the autopilot's own (EKF-origin) frame
 
@@ -146,7 +152,7 @@ class _Link:
             elif kind == "LOCAL_POSITION_NED":
                 self.local = (m.x, m.y)
             elif kind == "SIMSTATE":
-                self.simstate.append((self.sim_s, m.lat / 1e7, m.lng / 1e7))
+                self.simstate.append((self.sim_s, m.lat / 1e7, m.lng / 1e7, m.yaw))
             m = self.c.recv_match(blocking=False)
 
     def command(self, cmd: int, *params: float) -> None:
@@ -265,13 +271,21 @@ def _from_motion(rows: np.ndarray, sc: Scenario) -> Track:
     """Rows (sim s, n, e in the scenario frame) from the moment the boat gets under way (over
     0.5 m/s, a second's average: real SITL's boat creeps a few metres before it is armed),
     shifted to start there; mission time is judged to the goal within 5 m."""
+    return _shifted(rows, sc, _under_way(rows))
+
+
+def _shifted(rows: np.ndarray, sc: Scenario, t_start: float) -> Track:
+    r = rows[rows[:, 0] >= t_start]
+    return Track(r[:, 0] - t_start, r[:, 1:] - sc.start)
+
+
+def _under_way(rows: np.ndarray) -> float:
+    """The sim time the boat first makes 0.5 m/s over a second (``rows``: t, n, e)."""
     t = np.arange(rows[0, 0], rows[-1, 0] - 1.0, 0.1)
     p = np.column_stack([np.interp(t, rows[:, 0], rows[:, i]) for i in (1, 2)])
     q = np.column_stack([np.interp(t + 1.0, rows[:, 0], rows[:, i]) for i in (1, 2)])
     moving = np.flatnonzero(np.hypot(*(q - p).T) > 0.5)
-    t_start = t[moving[0]] if len(moving) else rows[0, 0]
-    r = rows[rows[:, 0] >= t_start]
-    return Track(r[:, 0] - t_start, r[:, 1:] - sc.start)
+    return float(t[moving[0]] if len(moving) else rows[0, 0])
 
 
 # ---------------------------------------------------------------------------------- real SITL
@@ -292,9 +306,9 @@ def _restamp(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def _simstate_track(samples: list[tuple[float, float, float]], t0: float,
+def _simstate_track(samples: list[tuple[float, float, float, float]], t0: float,
                     home: tuple[float, float]) -> Track:
-    a = _restamp(np.asarray(samples, float).reshape(-1, 3))
+    a = _restamp(np.asarray(samples, float).reshape(-1, 4))
     a = a[a[:, 0] >= t0]
     n, e = latlon_to_ned(a[:, 1], a[:, 2], home[0], home[1])
     ne = np.column_stack([n, e])
@@ -352,7 +366,11 @@ def scenario_home(sc: Scenario) -> tuple[float, float, float, float]:
     return float(lat), float(lon), o.alt, math.degrees(math.atan2(d[1], d[0])) % 360
 
 
-def fly_real_mission(name: str, launch: Launcher, speedup: float = SPEEDUP) -> Track:
+def fly_real_mission(name: str, launch: Launcher, speedup: float = SPEEDUP
+                     ) -> tuple[Track, dict[str, Any]]:
+    """The mission flown by the service on real SITL: its truth track, and the setpoints it
+    sent (from its .tlog, in the scenario frame, with the boat's state at the first one and
+    ``t0``, the recording's sim time where the track starts) for the open-loop replay."""
     path = SCENARIO_DIR / f"{name}.yaml"
     sc = load_scenario(path)
     o = sc.origin or DEFAULT_ORIGIN
@@ -366,9 +384,36 @@ def fly_real_mission(name: str, launch: Launcher, speedup: float = SPEEDUP) -> T
              "--log-dir", tmp], capture_output=True, text=True, timeout=1200)
         if proc.returncode != 0:
             raise RuntimeError(f"{name} on real SITL: {proc.stdout[-500:]}{proc.stderr[-500:]}")
-    a = _restamp(np.asarray(rec.simstate, float).reshape(-1, 3))
+        tlogs = sorted(Path(tmp).glob("*.tlog"))
+        if not tlogs:
+            raise RuntimeError(f"{name} on real SITL: the service wrote no .tlog")
+        sp_t, sp_mask, sp_ne, sp_vne, sp_cmds = setpoints_from_tlog(tlogs[0], o)
+    a = _restamp(np.asarray(rec.simstate, float).reshape(-1, 4))
     n, e = latlon_to_ned(a[:, 1], a[:, 2], o.lat, o.lon)
-    return _from_motion(np.column_stack([a[:, 0], n, e]), sc)
+    rows = np.column_stack([a[:, 0], n, e])
+    t0 = _under_way(rows)
+    sp = Setpoints(sp_t, sp_mask, sp_ne, sp_vne, _state_at(a[:, 0], n, e, a[:, 3], sp_t[0]),
+                   sp_cmds)
+    return _shifted(rows, sc, t0), {**sp.to_json(), "t0": t0}
+
+
+def _state_at(t: np.ndarray, n: np.ndarray, e: np.ndarray, yaw: np.ndarray, at: float
+              ) -> tuple[float, float, float, float]:
+    """(n, e, heading, surge) of a truth track at time ``at``; surge from 0.5 s either side."""
+    pn, pe = (float(np.interp(at, t, n)), float(np.interp(at, t, e)))
+    dn = np.interp(at + 0.5, t, n) - np.interp(at - 0.5, t, n)
+    de = np.interp(at + 0.5, t, e) - np.interp(at - 0.5, t, e)
+    k = int(np.clip(np.searchsorted(t, at), 0, len(t) - 1))
+    psi = float(yaw[k])
+    return pn, pe, psi, float(dn * math.cos(psi) + de * math.sin(psi))
+
+
+def fly_mock_open(name: str, recorded: dict[str, Any], sim: SimConfig | None = None) -> Track:
+    """The mock flown open-loop by the setpoints the service sent to real SITL on ``name``,
+    at the same sim times: a track on the real track's clock (``t0``), from the start."""
+    sc = load_scenario(SCENARIO_DIR / f"{name}.yaml")
+    rows = fly_open_loop(Setpoints.from_json(recorded), sc.origin or DEFAULT_ORIGIN, sim)
+    return _shifted(rows, sc, float(recorded["t0"]))
 
 
 # ---------------------------------------------------------------------------------- metrics
@@ -406,11 +451,11 @@ def _cut(track: Track, t_end: float | None) -> Track:
 
 def compare(name: str, mock: Track, real: Track) -> dict[str, Any]:
     """The row of the table: end times, their difference, track RMS by time and by arc."""
-    if name == MISSION:
-        sc = load_scenario(SCENARIO_DIR / f"{name}.yaml")
+    if name in (MISSION, OPEN):
+        sc = load_scenario(SCENARIO_DIR / f"{MISSION}.yaml")
         goal = sc.goal - sc.start
         done = _within(float(goal[0]), float(goal[1]), 5.0)
-        resample = "arc"
+        resample = "arc" if name == MISSION else "time"
     else:
         done, resample = MANOEUVRES[name].done, MANOEUVRES[name].resample
     tm, tr = end_time(mock, done), end_time(real, done)
@@ -430,8 +475,8 @@ _LABELS = ("before", "after")
 
 def _rows(results: dict[str, Any]) -> list[dict[str, Any]]:
     rows = []
-    for name in [*MANOEUVRES, MISSION]:
-        real = results["real"].get(name)
+    for name in NAMES:
+        real = results["real"].get(MISSION if name == OPEN else name)
         for label in _LABELS:
             mock = results["mock"].get(label, {}).get(name)
             if real and mock:
@@ -445,8 +490,11 @@ def _fmt(v: float | None, spec: str) -> str:
 
 
 def _goal(row: dict[str, Any]) -> str:
+    """The goal is the water's; the closed-loop mission also shows the planner's choices."""
     rms = row["rms_arc_m"] if row["judged_by"] == "arc" else row["rms_time_m"]
     ok = row["diff_pct"] is not None and abs(row["diff_pct"]) <= 3.0 and rms <= 2.0
+    if row["manoeuvre"] == MISSION:
+        return f"closed loop: {'within' if ok else 'outside'} (not the water's test)"
     return "met" if ok else "missed"
 
 
@@ -474,8 +522,8 @@ def plot(results: dict[str, Any], out: Path) -> list[Path]:
     files = []
     styles = {"real": ("k", "-", "real SITL"), "before": ("tab:red", ":", "mock before"),
               "after": ("tab:blue", "--", "mock after")}
-    for name in [*MANOEUVRES, MISSION]:
-        tracks = {"real": results["real"].get(name)}
+    for name in NAMES:
+        tracks = {"real": results["real"].get(MISSION if name == OPEN else name)}
         for label in _LABELS:
             tracks[label] = results["mock"].get(label, {}).get(name)
         tracks = {k: Track.from_json(v) for k, v in tracks.items() if v}
@@ -487,7 +535,9 @@ def plot(results: dict[str, Any], out: Path) -> list[Path]:
             ax.plot(tr.ne[:, 1], tr.ne[:, 0], color=colour, ls=ls, label=text)
             t, v = tr.speed()
             bx.plot(t, v, color=colour, ls=ls, label=text)
-        title = MANOEUVRES[name].title if name in MANOEUVRES else f"{name} flown by the service"
+        title = (MANOEUVRES[name].title if name in MANOEUVRES else
+                 f"{MISSION}: the real run's setpoints, open-loop" if name == OPEN else
+                 f"{name} flown by the service (closed loop)")
         ax.set(title=title, xlabel="east m", ylabel="north m", aspect="equal")
         bx.set(title="speed over ground", xlabel="sim s from the first command", ylabel="m/s")
         ax.legend(fontsize=8)
@@ -530,16 +580,25 @@ def run(launch: Launcher | None, out: Path = _REPO / "docs" / "fidelity",
     results_path = out / "results.json"
     results: dict[str, Any] = (json.loads(results_path.read_text())
                                if results_path.exists() else {"real": {}, "mock": {}})
-    for name in [*MANOEUVRES, MISSION] if names is None else names:
-        if name not in MANOEUVRES and name != MISSION:
+    for name in NAMES if names is None else names:
+        if name not in NAMES:
             raise ConfigError("<fidelity>", "manoeuvre", f"unknown {name!r} (known: "
-                              f"{', '.join([*MANOEUVRES, MISSION])})")
+                              f"{', '.join(NAMES)})")
         progress(f"fidelity: {name} ...")
-        if launch is not None:
-            real = (fly_real_mission(name, launch, speedup) if name == MISSION
-                    else fly_real(MANOEUVRES[name], launch, speedup))
+        if launch is not None and name == MISSION:
+            real, recorded = fly_real_mission(name, launch, speedup)
             results["real"][name] = real.to_json()
-        mock = fly_mock_mission(name) if name == MISSION else fly_mock(MANOEUVRES[name])
+            results.setdefault("setpoints", {})[name] = recorded
+        elif launch is not None and name in MANOEUVRES:
+            results["real"][name] = fly_real(MANOEUVRES[name], launch, speedup).to_json()
+        if name == OPEN:
+            recorded = results.get("setpoints", {}).get(MISSION)
+            if recorded is None:  # results saved before setpoints were recorded
+                progress(f"fidelity: {name} skipped: no setpoints recorded on real SITL yet")
+                continue
+            mock = fly_mock_open(MISSION, recorded)
+        else:
+            mock = fly_mock_mission(name) if name == MISSION else fly_mock(MANOEUVRES[name])
         results["mock"].setdefault(label, {})[name] = mock.to_json()
     out.mkdir(parents=True, exist_ok=True)
     results_path.write_text(json.dumps(results))
