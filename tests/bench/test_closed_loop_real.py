@@ -18,7 +18,7 @@ SC = parse_scenario({"name": "short", "start": [0, 0], "goal": [60, 0], "obstacl
 
 def _mock_row(**kw: object) -> dict:
     return {"scenario": "short", "reached": True, "collisions": 0, "sim_s": 40.0,
-            "path_length_m": 61.0, "final_error_m": 4.0, **kw}
+            "path_length_m": 61.0, "final_error_m": 4.0, "min_clearance_m": 9.0, **kw}
 
 
 def _section(real: dict) -> str:
@@ -58,7 +58,8 @@ def test_each_real_row_has_the_mock_beside_it_and_a_failure_is_shown(monkeypatch
     assert failed["error"] == "tcp:127.0.0.1:6760: closed" and failed["mock"] is None
     assert real["connect_timeout_s"] >= 120.0  # the boot takes ~45 s of sim time
     text = _section(real)
-    assert "| `short` | yes / yes | 0 / 0 | 40 s / 52 s | 61 m / 57 m | 4.0 m / 3.0 m |" in text
+    assert ("| `short` | yes / yes | 0 / 0 | 9.0 m / – | 40 s / 52 s | 61 m / 57 m | "
+            "4.0 m / 3.0 m |  |") in text
     assert "| `other` | – / failed: tcp:127.0.0.1:6760: closed |" in text
     assert report._real_section(None) == []  # results saved before: no table
 

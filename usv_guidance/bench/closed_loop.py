@@ -17,10 +17,11 @@ are reported. Latency runs at real time (speedup 1), with the mock in its own pr
 quality cases fly as ``replay`` does (mock and service in one event loop) at speedup 0 (as fast
 as possible), where the mock's real-time factor is also read (sim seconds / wall seconds).
 
-Where ArduPilot's real Rover SITL is found (``sitl=`` or $USV_GUIDANCE_ARDUPILOT_SITL), the paper's
-cases are also flown on it as ``usv-guidance replay --autopilot real`` flies them (booted at the
-case's start, truth from its SIMSTATE), beside the mock; elsewhere that table is skipped with a
-note saying why.
+Where ArduPilot's real Rover SITL is found (``sitl=`` or $USV_GUIDANCE_ARDUPILOT_SITL), every
+scenario shipped in ``configs/scenarios/`` is also flown on it as ``usv-guidance replay
+--autopilot real`` flies them (booted at the case's start, the service connecting at once with
+no wait for the boot, truth from its SIMSTATE), each beside the same scenario on the mock;
+elsewhere that table is skipped with a note saying why.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -47,16 +49,23 @@ from ..errors import UsvGuidanceError
 from ..planner.geometry import point_segment_distance
 from ..planner.kinematic import run as run_offline
 from ..planner.metrics import collisions as count_collisions
-from ..scenario import Scenario
+from ..planner.metrics import min_clearance
+from ..scenario import Scenario, load_scenario
 from .quality import path_metrics, scenario_config
 
 __all__ = ["LoopResult", "fly", "fly_in_loop", "fly_real", "idle_realtime_factor", "resample",
-           "max_deviation", "bench_part"]
+           "max_deviation", "shipped_scenarios", "bench_part"]
 
 _RANDOM_SUBSET = 6  # random fields flown in the full bench (the quick bench flies none)
 # A just-booted Rover arms in GUIDED ~45 s of sim time after boot (sitl/README.md); the service
 # must wait that long for it, so the real flights get at least this connect timeout.
 _REAL_CONNECT_TIMEOUT_S = 120.0
+_SHIPPED = Path(__file__).resolve().parents[1] / "data" / "scenarios"  # = configs/scenarios
+
+
+def shipped_scenarios() -> list[Scenario]:
+    """Every scenario shipped in ``configs/scenarios/``, by file name."""
+    return [load_scenario(p) for p in sorted(_SHIPPED.glob("*.yaml"))]
 
 
 @dataclass(frozen=True)
@@ -286,7 +295,8 @@ def _compare(res: LoopResult, sc: Scenario, config: Config, planner: str, seed: 
         "length_diff": m.length_m / o.length_m - 1 if o.length_m > 0 else math.nan,
         "heading_sum_deg": m.heading_sum_deg, "offline_heading_sum_deg": o.heading_sum_deg,
         "heading_per_100m_deg": m.heading_per_100m_deg,
-        "min_clearance_m": m.min_clearance_m, "final_error_m": final,
+        # on the truth track itself: the resampled one's chords cut the corners
+        "min_clearance_m": min_clearance(res.track, sc.obstacles), "final_error_m": final,
         "max_deviation_m": max_deviation(res.track, off.path),
         "sim_s": res.sim_s, "wall_s": res.wall_s, "realtime_factor": res.realtime_factor,
         "setpoints_sent": res.setpoints_sent,
@@ -332,17 +342,43 @@ def _real_part(cases: list[Scenario], config: Config, rows: list[dict[str, Any]]
     mock = {r["scenario"]: r for r in rows}
     out = []
     for sc in cases:
+        # Real SITL's AIS simulator (SIM_AIS) draws its own random vessels that never move:
+        # a scenario's traffic cannot be put on it, so such a case flies the water alone.
+        note = (f"{len(sc.vessels)} vessels not simulated on real SITL" if sc.vessels
+                else None)
         if progress:
             progress(f"{sc.name} on the real autopilot at {REAL_SPEEDUP:g}x")
         try:
             res = fly_real(sc, config, start_boat, planner=planner, seed=seed)
         except (TimeoutError, UsvGuidanceError) as exc:  # one case failing is a result too
             out.append({"scenario": sc.name, "error": str(exc).splitlines()[0] or repr(exc),
-                        "mock": mock.get(sc.name)})
+                        "mock": mock.get(sc.name), "note": note})
             continue
-        out.append({**_compare(res, sc, config, planner, seed), "mock": mock.get(sc.name)})
+        out.append({**_compare(res, sc, config, planner, seed), "mock": mock.get(sc.name),
+                    "note": note})
     return {"speedup": REAL_SPEEDUP, "connect_timeout_s": max(
         config.service.connect_timeout_s, _REAL_CONNECT_TIMEOUT_S), "cases": out}
+
+
+def _mock_beside(cases: list[Scenario], rows: list[dict[str, Any]], config: Config,
+                 sitl: str | os.PathLike[str] | None, planner: str, seed: int,
+                 timeout_s: float, progress: Callable[[str], None] | None
+                 ) -> list[dict[str, Any]]:
+    """The mock's rows for the real table's cases it has not flown yet (none without SITL)."""
+    try:
+        find_start_boat(sitl)
+    except ArduPilotSitlError:
+        return []
+    done = {r["scenario"] for r in rows}
+    out = []
+    for sc in cases:
+        if sc.name in done:
+            continue
+        if progress:
+            progress(f"{sc.name} on the mock (beside the real autopilot)")
+        res = fly_in_loop(sc, config, planner=planner, seed=seed, timeout_s=timeout_s)
+        out.append(_compare(res, sc, config, planner, seed))
+    return out
 
 
 def bench_part(config: Config, *, quick: bool = False, planner: str = "improved",
@@ -367,8 +403,9 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
         fast_send += res.send_ms
         if sc.name in ("collinear", "u_trap"):
             examples[sc.name] = _example(res, sc, config, planner, seed)
-    real = _real_part(papers[:1] if quick else papers, config, rows, sitl, planner, seed,
-                      progress)
+    real_cases = papers[:1] if quick else shipped_scenarios()
+    beside = _mock_beside(real_cases, rows, config, sitl, planner, seed, case_timeout, progress)
+    real = _real_part(real_cases, config, rows + beside, sitl, planner, seed, progress)
     # Latency at real time on the collinear case, for a bounded stretch of the flight.
     lat_case = next(sc for sc in papers if sc.name == "collinear")
     lat_s = 20.0 if quick else 120.0

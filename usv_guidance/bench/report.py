@@ -583,7 +583,8 @@ def _loop_section(part: dict[str, Any], plots: _Plots) -> list[str]:
 
 
 def _real_section(real: dict[str, Any] | None) -> list[str]:
-    """The paper's cases on ArduPilot's real SITL, the mock's row beside each (mock / real)."""
+    """Every shipped scenario on ArduPilot's real SITL, the mock's row beside each
+    (mock / real)."""
     if real is None:  # results saved before the real autopilot was benched
         return []
     lines = ["**On the real autopilot**: ArduPilot's Rover SITL (motorboat), flown as "
@@ -591,24 +592,35 @@ def _real_section(real: dict[str, Any] | None) -> list[str]:
     if real.get("missing"):
         return lines + [f"Not measured: {real['missing']}.", ""]
     lines[0] += (f" It boots at the case's start facing the first goal, at speedup "
-                 f"{real['speedup']:g}; the service connects at once (connect timeout "
+                 f"{real['speedup']:g}; the service connects at once, with no wait for the boot "
+                 "(it follows the autopilot's own readiness; connect timeout "
                  f"{real['connect_timeout_s']:g} s, for the boot) and the truth is the "
                  "simulator's own state (SIMSTATE on a link of its own), judged with the "
                  "mock's hull radius and swept-hull rule. Each cell: mock / real.")
     rows = []
     for r in real["cases"]:
         m = r.get("mock") or {}
+        note = r.get("note") or ""
         if "error" in r:
             rows.append([f"`{r['scenario']}`", f"{_f(m.get('reached'))} / failed: {r['error']}",
-                         "", "", "", ""])
+                         "", "", "", "", "", note])
             continue
         rows.append([f"`{r['scenario']}`", f"{_f(m.get('reached'))} / {_f(r['reached'])}",
                      f"{m.get('collisions', '–')} / {r['collisions']}",
+                     f"{_f(m.get('min_clearance_m'), 1, ' m')} / "
+                     f"{_f(r.get('min_clearance_m'), 1, ' m')}",
                      f"{_f(m.get('sim_s'), 0, ' s')} / {_f(r['sim_s'], 0, ' s')}",
                      f"{_f(m.get('path_length_m'), 0, ' m')} / {_f(r['path_length_m'], 0, ' m')}",
-                     f"{_f(m.get('final_error_m'), 1, ' m')} / {_f(r['final_error_m'], 1, ' m')}"])
-    return lines + _table(["scenario", "reached", "hull contacts", "sim time", "path length",
-                           "final error"], rows)
+                     f"{_f(m.get('final_error_m'), 1, ' m')} / {_f(r['final_error_m'], 1, ' m')}",
+                     note])
+    lines += _table(["scenario", "reached", "hull contacts", "min clearance", "sim time",
+                     "path length", "final error", "note"], rows)
+    return lines + ["Real sim time counts the boot (Rover arms in GUIDED about 45 s in); the "
+                    "mock is ready at once. *Min clearance*: the truth track's closest approach "
+                    "to an obstacle's edge (the hull centre; the safety margin is the planner's "
+                    "4 m). Real SITL cannot fly a scenario's vessels (its AIS simulator, "
+                    "`SIM_AIS`, draws random vessels that never move), so a case with traffic "
+                    "is flown on it without the traffic, as its note says.", ""]
 
 
 # ---------------------------------------------------------------------- sweep
