@@ -72,3 +72,15 @@ def test_cli_fidelity_runs_alone_and_names_a_missing_sitl(tmp_path, capsys):
     assert main(["bench", "--suite", "fidelity", "--sitl", str(tmp_path / "none")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "start-boat" in err[0]
+
+
+def test_mock_flown_by_the_real_runs_setpoints_keeps_to_the_real_track():
+    """The water's test of the whole mission, against the real run saved in docs/fidelity/
+    (``u_trap_open``): a change to the mock's boat or GUIDED law shows here."""
+    import json
+
+    saved = json.loads((f._REPO / "docs" / "fidelity" / "results.json").read_text())
+    mock = f.fly_mock_open(f.MISSION, saved["setpoints"][f.MISSION])
+    row = f.compare(f.OPEN, mock, f.Track.from_json(saved["real"][f.MISSION]))
+    assert row["judged_by"] == "time"
+    assert abs(row["diff_pct"]) <= 3.0 and row["rms_time_m"] <= 2.0
