@@ -88,6 +88,21 @@ def test_api_replay_checks_autopilot_and_sitl_before_flying():
     assert err.value.key == "sitl"
 
 
+def test_real_replay_says_a_scenarios_vessels_are_not_flown(tmp_path, caplog):
+    """Real SITL cannot put a scenario's traffic on the water: said before it is started."""
+    from usv_guidance.api.ardupilot import ArduPilotSitlError
+
+    with caplog.at_level("WARNING", logger="usv_guidance.api.replay"), \
+            pytest.raises(ArduPilotSitlError):
+        asyncio.run(replay(SCENARIOS / "head_on_and_crossing.yaml", autopilot="real",
+                           sitl=tmp_path / "none"))
+    assert "2 vessels are not flown on the real SITL" in caplog.text
+    caplog.clear()
+    with pytest.raises(ArduPilotSitlError):
+        asyncio.run(replay(COLLINEAR, autopilot="real", sitl=tmp_path / "none"))
+    assert "vessels" not in caplog.text
+
+
 def _autopilot_track(tlog: Path, origin) -> np.ndarray:
     """(t, n, e) of the autopilot's own estimate (GLOBAL_POSITION_INT) on the service's link."""
     codec, rows = MavlinkCodec(255, 190), []

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import logging
 import math
 import os
 import time
@@ -43,6 +44,8 @@ from .offline import as_scenario
 from .simstate import SimstateTruth, follow_simstate
 
 __all__ = ["replay", "replay_session", "replay_real_session", "AUTOPILOTS", "REAL_SPEEDUP"]
+
+log = logging.getLogger(__name__)
 
 AUTOPILOTS = ("mock", "real")
 REAL_SPEEDUP = 20.0  # steady on 2 shared cores (sitl/README.md: 40 once lost GPS health)
@@ -146,6 +149,10 @@ async def replay_real_session(
     does not start.
     """
     budget = _budget_s(session, scenario, max_sim_s)
+    if scenario.vessels:  # SIM_AIS draws its own random vessels, which never move
+        log.warning("%s: its %d vessels are not flown on the real SITL (its AIS simulator "
+                    "cannot place or move them): the water only", scenario.name,
+                    len(scenario.vessels))
     cfg = session.config.service
     ap_ids = (cfg.autopilot_sysid, cfg.autopilot_compid)
     truth = SimstateTruth(scenario, session.config.sim.hull_radius_m, ap_ids)
@@ -164,8 +171,8 @@ async def replay_real_session(
         report, paths, wall = await _fly(
             dataclasses.replace(session, endpoint=parse_endpoint(running.url)), beside, True,
             on_record, guard)
-    return _truth_report(report, truth.recorder, truth.t_s, scenario, session, paths, wall, speedup,
-                         "real")
+    return _truth_report(report, truth.recorder, truth.t_s, scenario, session, paths, wall,
+                         speedup, "real", vessels_not_flown=len(scenario.vessels))
 
 
 async def _fly(sess: Session, beside: Callable[[Any, GuidanceService], Awaitable[None]],
@@ -198,8 +205,9 @@ def _budget(ap: Any, svc: Any, budget_s: float) -> None:
 
 def _truth_report(report: RunReport, truth: TruthRecorder, sim_s: float, scenario: Scenario,
                   session: Session, paths: RunPaths | None, wall_s: float, speedup: float,
-                  autopilot: str) -> dict[str, Any]:
-    """The truth of one flight (the mock's record, or SIMSTATE fed through the same recorder)."""
+                  autopilot: str, vessels_not_flown: int = 0) -> dict[str, Any]:
+    """The truth of one flight (the mock's record, or SIMSTATE fed through the same recorder);
+    ``vessels_not_flown``: the scenario's vessels the autopilot could not put on the water."""
     track, contacts = truth.track, truth.collisions
     path = np.array([[r.n_m, r.e_m] for r in track], dtype=float).reshape(-1, 2)
     tolerance = float(session.planner_config.goal_tolerance_m)
@@ -224,6 +232,7 @@ def _truth_report(report: RunReport, truth: TruthRecorder, sim_s: float, scenari
         "collision_events": [c.__dict__ for c in contacts],
         "vessel_collisions": len(truth.vessel_collisions),
         "vessel_closest_m": _vessel_closest(truth),
+        "vessels_not_flown": vessels_not_flown,
         "path": path.tolist(),
         "path_length": path_length(path) if len(path) > 1 else 0.0,
         "final_error": final_error,
