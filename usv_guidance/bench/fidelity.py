@@ -3,7 +3,10 @@ Rover motorboat SITL, tracks compared (``docs/fidelity.md``).
 
 Manoeuvres are scripts in sim time, sent by one pymavlink driver over MAVLink to either
 autopilot: velocity targets (GUIDED heading-and-speed, resent at 5 Hz) and position targets
-(GUIDED waypoint, sent once). ``u_trap`` is the whole mission flown by the guidance service.
+(GUIDED waypoint, sent once). ``u_trap`` is the whole mission flown by the guidance service on
+each autopilot (closed loop: the planner reacts to each boat, so the tracks may part for
+reasons that are not the water); ``u_trap_open`` flies the mock open-loop with the setpoints
+and speed commands the service sent to real SITL, at the same sim times (``open_loop.py``).
 Truth is the simulator's own: SIMSTATE (message 164, asked for with SET_MESSAGE_INTERVAL) on
 real SITL, the truth record on the mock. Per manoeuvre: the time its end condition took on each
 (the same condition, judged on the truth track) and the RMS distance between the two tracks,
