@@ -11,12 +11,15 @@ from usv_guidance.guidance.assist import (
     AssistRules,
     assess,
     clear_ahead,
+    detour,
+    next_bend,
     stretch_ahead,
     track_from_items,
 )
 from usv_guidance.mavlink.codec import mavlink
 from usv_guidance.mavlink.missions import MissionItem
 from usv_guidance.planner.obstacles import Obstacles
+from usv_guidance.planner.visibility import VisibilityGraph
 
 ORIGIN = (-35.363262, 149.165237)
 WP, SPEED, RTL = (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_DO_CHANGE_SPEED,
@@ -146,3 +149,52 @@ def test_handback_needs_the_extra_clearance(track) -> None:
 
 def test_past_the_last_item_nothing_is_assessed(track) -> None:
     assert assess(track, np.array([0.0, 0.0]), 9, 2.0, circle(1, 0, 5), RULES) is None
+
+
+def test_rejoin_is_moved_on_past_the_first_clear_point(track) -> None:
+    obs = circle(40, 2, 6)
+    near = assess(track, np.array([20.0, 0.0]), 1, 2.0, obs,
+                  AssistRules(5.0, 30.0, 0.0, clear_extra_m=1.0, rejoin_beyond_m=0.0))
+    far = assess(track, np.array([20.0, 0.0]), 1, 2.0, obs, RULES)
+    assert near is not None and far is not None
+    assert far.rejoin[0] - near.rejoin[0] == pytest.approx(RULES.rejoin_beyond_m, abs=1.0)
+    assert far.handback == near.handback == 1
+
+
+def test_handback_waits_until_past_the_obstacle_it_was_for(track) -> None:
+    # The look-ahead (10 m) is clear from beside the circle, but the straight line on to
+    # waypoint 1 crosses it again: handing back there would be taken over again at once.
+    short = AssistRules(5.0, 10.0, 0.0, clear_extra_m=1.0)
+    obs = circle(50, 0, 6)
+    beside = np.array([30.0, -14.0])
+    assert clear_ahead(track, beside, 1, 2.0, obs, short)
+    assert not clear_ahead(track, beside, 1, 2.0, obs, short, blocking=(0,))
+    past = np.array([58.0, -14.0])
+    assert clear_ahead(track, past, 1, 2.0, obs, short, blocking=(0,))
+
+
+def test_detour_bends_round_the_obstacle_and_ends_at_the_rejoin_point() -> None:
+    obs = circle(40, 0, 8)
+    graph = VisibilityGraph(obs, 7.0, sides=16)
+    rejoin = np.array([70.0, 0.0])
+    bends = detour(graph, np.array([10.0, 0.0]), rejoin)
+    assert len(bends) >= 2
+    np.testing.assert_allclose(bends[-1], rejoin)
+    assert (obs.clearance(bends[:-1]) >= 7.0 - 1e-6).all()
+    assert (np.abs(bends[:-1, 1]) > 8.0).all()  # beside the circle, not through it
+
+
+def test_detour_without_a_path_is_the_rejoin_point_alone() -> None:
+    graph = VisibilityGraph(circle(40, 0, 8), 7.0, sides=16)
+    bends = detour(graph, np.array([10.0, 0.0]), np.array([70.0, 0.0]), max_expansions=0)
+    np.testing.assert_allclose(bends, [[70.0, 0.0]])
+
+
+def test_next_bend_advances_when_near_or_when_the_next_is_in_sight() -> None:
+    obs = circle(40, 0, 8)
+    bends = np.array([[30.0, -15.0], [50.0, -15.0], [70.0, 0.0]])
+    assert next_bend(bends, 0, np.array([10.0, 0.0]), obs, 6.0, 3.0) == 0
+    assert next_bend(bends, 0, np.array([29.0, -14.0]), obs, 6.0, 3.0) == 1
+    # far from bend 1, but the rejoin point is in sight with the clearance: cut the corner
+    assert next_bend(bends, 1, np.array([45.0, -16.0]), obs, 6.0, 3.0) == 2
+    assert next_bend(bends, 2, np.array([45.0, -16.0]), obs, 6.0, 3.0) == 2

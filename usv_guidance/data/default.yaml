@@ -118,8 +118,9 @@ service:
   # --- safety
   obstacle_margin_m: 3.0      # no carrot segment within this of an obstacle: hull 1 m + 2 m tracking
   assist_margin_m: 5.0        # AUTO-assist: take over when the mission's track ahead passes closer
-  assist_lookahead_m: 25.0    # AUTO-assist: how far ahead along the track to look (m) ...
-  assist_lookahead_s: 12.0    # ... or this long at the boat's speed, whichever is longer
+  assist_lookahead_m: 15.0    # AUTO-assist: how far ahead along the track to look (m) ...
+  assist_lookahead_s: 7.0     # ... or this long at the boat's speed, whichever is longer
+                              # (25 m / 12 s: 49 % of three_circles in GUIDED, this: 40 %)
   slow_zone_m: 15.0           # speed ramps down over this band outside the margin (tighter turns)
   min_speed_m_s: 0.75         # speed at the margin: slow enough to turn inside ~1 m
   geofence_radius_m: 0.0      # 0 = off; else setpoints stay within this of the EKF origin

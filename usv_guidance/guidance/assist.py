@@ -11,6 +11,11 @@ carries out what these functions decide.
 * :func:`stretch_ahead` is the path AUTO will drive from the boat: straight to the current
   navigation item (Rover's AUTO steers to it from where the boat is), then along the track,
   cut at the look-ahead (a distance, or the time at the boat's speed, whichever is longer).
+* :func:`detour` is where the planner steers on a take-over: the bends of the shortest path
+  around the obstacles (the visibility graph, at the margin plus the extra clearance) to the
+  rejoin point, one at a time (:func:`next_bend`). A goal straight behind an obstacle is the
+  potential field's trap: steered there directly, the planner crawls up to the obstacle and
+  escapes backwards, doubling the time in GUIDED.
 * :func:`assess` says whether that stretch is blocked: it passes closer than the margin to an
   obstacle (a circle, polygon, or a fence exclusion). A :class:`Blocked` names the obstacle,
   the distance along the stretch, the waypoint the boat was heading for, the rejoin point on
@@ -36,9 +41,10 @@ from ..geo import latlon_to_ned
 from ..mavlink.codec import mavlink
 from ..mavlink.missions import MissionItem
 from ..planner.obstacles import Obstacles
+from ..planner.visibility import VisibilityGraph, segments_clear
 
 __all__ = ["AssistRules", "Track", "Blocked", "track_from_items", "stretch_ahead", "assess",
-           "clear_ahead"]
+           "clear_ahead", "detour", "next_bend"]
 
 _NAV_AT_POSITION = frozenset({
     mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
@@ -55,14 +61,18 @@ class AssistRules:
     and the time at the boat's speed); ``clear_extra_m``: the rejoin point and the hand-back
     need this much more than the margin (so a hand-back is not followed by a take-over at
     once); ``sample_m``: the spacing of the points the stretch is checked at;
-    ``rejoin_at_waypoint_m``: a rejoin point this close to its waypoint becomes the waypoint."""
+    ``rejoin_at_waypoint_m``: a rejoin point this close to its waypoint becomes the waypoint;
+    ``rejoin_beyond_m``: the rejoin point is moved this far on along its leg past the first
+    clear point (while the leg stays clear): a goal just behind an obstacle sits in the
+    potential field's trap, so the planner would crawl and escape instead of going round."""
 
     margin_m: float = 5.0
-    lookahead_m: float = 25.0
-    lookahead_s: float = 12.0
+    lookahead_m: float = 15.0
+    lookahead_s: float = 7.0
     clear_extra_m: float = 1.0
     sample_m: float = 1.0
     rejoin_at_waypoint_m: float = 5.0
+    rejoin_beyond_m: float = 15.0
 
     @classmethod
     def from_config(cls, cfg: Any) -> AssistRules:
@@ -207,11 +217,12 @@ def assess(track: Track, pos: np.ndarray, current_seq: int, speed_m_s: float,
     rejoin: np.ndarray | None = None
     handback: int | None = None
     rejoin_s = np.inf
-    r = _first_clear(clear, rules.margin_m + rules.clear_extra_m, first)
+    need = rules.margin_m + rules.clear_extra_m
+    r = _first_clear(clear, need, first)
     if r >= 0:
         rejoin_s = float(dist[r])
         k = int(ends[seg[r]])  # the track point the rejoin point's segment ends at
-        rejoin = samples[r]
+        rejoin = samples[_beyond(clear, dist, seg, r, need, rules.rejoin_beyond_m)]
         if float(np.hypot(*(track.points[k] - rejoin))) <= rules.rejoin_at_waypoint_m:
             rejoin = track.points[k].copy()
         handback = track.seqs[k]
@@ -231,10 +242,60 @@ def _first_clear(clear: np.ndarray, need: float, first: int) -> int:
     return -1 if not len(idx) else first + 1 + int(idx[0])
 
 
+def _beyond(clear: np.ndarray, dist: np.ndarray, seg: np.ndarray, r: int, need: float,
+            beyond_m: float) -> int:
+    """The last point from ``r`` on, on the same segment, within ``beyond_m`` of it along the
+    polyline, with every point from ``r`` to it clear by ``need``."""
+    j = r
+    while (j + 1 < len(clear) and seg[j + 1] == seg[r] and clear[j + 1] >= need
+           and dist[j + 1] - dist[r] <= beyond_m + 1e-9):
+        j += 1
+    return j
+
+
 def clear_ahead(track: Track, pos: np.ndarray, seq: int, speed_m_s: float,
-                obstacles: Obstacles, rules: AssistRules) -> bool:
+                obstacles: Obstacles, rules: AssistRules,
+                blocking: Sequence[int] = ()) -> bool:
     """Whether AUTO, resumed at item ``seq`` from ``pos``, keeps the margin plus the extra
-    clearance over the look-ahead: the hand-back test."""
-    stricter = AssistRules(rules.margin_m + rules.clear_extra_m, rules.lookahead_m,
-                           rules.lookahead_s, 0.0, rules.sample_m, rules.rejoin_at_waypoint_m)
-    return assess(track, pos, seq, speed_m_s, obstacles, stricter) is None
+    clearance: over the look-ahead from every obstacle, and from the ``blocking`` ones (those
+    the take-over was for) over the whole straight line to the item, so the boat is past them.
+    The hand-back test: the line AUTO then drives does not meet them again beyond the
+    look-ahead, so a hand-back is never followed by a take-over for the same obstacle."""
+    need = rules.margin_m + rules.clear_extra_m
+    stricter = AssistRules(need, rules.lookahead_m, rules.lookahead_s, 0.0, rules.sample_m,
+                           rules.rejoin_at_waypoint_m, rules.rejoin_beyond_m)
+    if assess(track, pos, seq, speed_m_s, obstacles, stricter) is not None:
+        return False
+    start = track.index_of(seq)
+    if start is None or not blocking:
+        return True
+    line = np.vstack([np.asarray(pos, dtype=float).reshape(1, 2), track.points[start]])
+    samples, _, _ = _sample(line, rules.sample_m)
+    return bool(obstacles.distance(samples)[:, list(blocking)].min() >= need)
+
+
+def detour(graph: VisibilityGraph, pos: np.ndarray, rejoin: np.ndarray,
+           max_expansions: int = 4000) -> np.ndarray:
+    """(K, 2) the points to steer through from ``pos``, ending at ``rejoin``: the bends of the
+    shortest path on ``graph`` (built at the clearance to keep); just ``rejoin`` when the
+    search finds none within ``max_expansions`` (the planner alone then)."""
+    rejoin = np.asarray(rejoin, dtype=float).reshape(1, 2)
+    path = graph.shortest_path(np.asarray(pos, dtype=float).reshape(2), rejoin[0],
+                               max_expansions=max_expansions)
+    if not path.feasible or len(path.path) < 2:
+        return rejoin
+    return np.vstack([path.path[1:-1], rejoin])
+
+
+def next_bend(bends: np.ndarray, i: int, pos: np.ndarray, obstacles: Obstacles, need: float,
+              tolerance_m: float) -> int:
+    """The index of the bend to steer to now: past bend ``i`` once within ``tolerance_m`` of
+    it, or once the next one is in sight with ``need`` clearance (the boat cut the corner)."""
+    pos = np.asarray(pos, dtype=float).reshape(1, 2)
+    while i + 1 < len(bends):
+        near = float(np.hypot(*(bends[i] - pos[0]))) <= tolerance_m
+        if not near and not (len(obstacles) and bool(
+                segments_clear(obstacles, pos, bends[i + 1].reshape(1, 2), need)[0])):
+            break
+        i += 1
+    return i

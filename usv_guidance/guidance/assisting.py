@@ -34,8 +34,18 @@ import numpy as np
 from ..errors import CommandRejected, ConfigError
 from ..planner.apf import make_planner
 from ..planner.obstacles import Obstacles
+from ..planner.visibility import VisibilityGraph
 from . import supervisor as sv
-from .assist import AssistRules, Blocked, Track, assess, clear_ahead, track_from_items
+from .assist import (
+    AssistRules,
+    Blocked,
+    Track,
+    assess,
+    clear_ahead,
+    detour,
+    next_bend,
+    track_from_items,
+)
 from .setpoint import geofence
 from .vehicle import RoverMode, VehicleState
 
@@ -62,6 +72,7 @@ class _Assist:
         self.takeovers = self.handbacks = 0
         self.guided_s = 0.0
         self.skipped: set[int] = set()
+        self._graph: VisibilityGraph | None = None  # the detours' graph, once per obstacle set
 
     # ------------------------------------------------------------------ watching the link
     def note(self, changed: frozenset[str], state: VehicleState) -> None:
@@ -148,7 +159,7 @@ class _Assist:
     async def steer(self, b: Blocked) -> None:
         if await self._take_over(b):
             assert b.rejoin is not None and b.handback is not None
-            await self._steer(b.rejoin, b.handback)
+            await self._steer(b.rejoin, b.handback, b.obstacle)
 
     async def _take_over(self, b: Blocked) -> bool:
         """The take-over's records and GUIDED; False when it could not be made."""
@@ -177,17 +188,23 @@ class _Assist:
             return False
         return True
 
-    async def _steer(self, goal: np.ndarray, handback: int) -> None:
-        """The planner toward ``goal`` until AUTO can resume at ``handback``."""
+    async def _steer(self, goal: np.ndarray, handback: int, obstacle: int) -> None:
+        """The planner toward ``goal`` until AUTO can resume at ``handback``: as soon as the
+        boat is past the ``obstacle`` it took over for (and any met since) and the stretch
+        AUTO would drive is clear (:func:`.assist.clear_ahead`), not only at the goal."""
         svc = self.svc
+        blocking = {obstacle}
         started = svc.clock.now()
+        tol = max(float(self.pcfg.goal_tolerance_m), 2.0)
+        need = self.rules.margin_m + self.rules.clear_extra_m
+        bends = await self._detour(svc.backend.state.position_ned, goal)
+        bend = 0
         try:
-            planner = make_planner(svc.planner_name, self.pcfg, svc._obstacles, goal,
+            planner = make_planner(svc.planner_name, self.pcfg, svc._obstacles, bends[0],
                                    seed=svc.seed)
         except ValueError as exc:
             raise ConfigError("<service>", "planner", str(exc)) from None
         step_m = float(self.pcfg.step_m)
-        tol = max(float(self.pcfg.goal_tolerance_m), 2.0)
         last_pos: np.ndarray | None = None
         last_tick = -math.inf
         travelled = 0.0
@@ -197,7 +214,8 @@ class _Assist:
             if s.position_ned is None or not svc.streaming:
                 continue
             pos = s.position_ned
-            if clear_ahead(self.track, pos, handback, s.speed_m_s, svc._obstacles, self.rules):
+            if clear_ahead(self.track, pos, handback, s.speed_m_s, svc._obstacles, self.rules,
+                           tuple(blocking)):
                 await self.hand_back(handback, started)
                 return
             if float(np.hypot(*(goal - pos))) <= tol:  # at the rejoin point, still blocked
@@ -206,7 +224,13 @@ class _Assist:
                     await self.hand_back(handback, started)
                     return
                 goal, handback = nb.rejoin, nb.handback
-                planner.set_goal(goal)
+                blocking.add(nb.obstacle)
+                bends, bend = await self._detour(pos, goal), 0
+                planner.set_goal(bends[0])
+            nxt = next_bend(bends, bend, pos, svc._obstacles, need, tol)
+            if nxt != bend:
+                bend = nxt
+                planner.set_goal(bends[bend])
             if last_pos is not None:
                 travelled += float(np.hypot(*(pos - last_pos)))
             last_pos = pos
@@ -222,6 +246,20 @@ class _Assist:
             if svc._target is not None and svc.streaming:
                 svc._pace(pos)
         self.guided_s += svc.clock.now() - started
+
+    async def _detour(self, pos: np.ndarray | None, goal: np.ndarray) -> np.ndarray:
+        """:func:`.assist.detour` from ``pos`` to ``goal``; on a chart off the loop (a search
+        there takes tens of ms)."""
+        if pos is None:
+            return np.asarray(goal, dtype=float).reshape(1, 2)
+        obstacles = self.svc._obstacles
+        if self._graph is None or self._graph.obstacles is not obstacles:
+            # a little over the hand-back's clearance, so the bends pass the hand-back test
+            self._graph = VisibilityGraph(
+                obstacles, self.rules.margin_m + self.rules.clear_extra_m + 1.0, sides=16)
+        if obstacles.indexed:
+            return await asyncio.to_thread(detour, self._graph, pos, goal)
+        return detour(self._graph, pos, goal)
 
     async def hand_back(self, seq: int, started: float) -> None:
         svc = self.svc
