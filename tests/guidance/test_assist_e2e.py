@@ -30,9 +30,10 @@ def test_assisted_mission_reaches_its_end_without_contact(mission) -> None:
     # every hand-back sets a navigation item at or after the take-over's waypoint
     for take, back in zip(f.of_type("assist_takeover"), f.of_type("assist_handback"), strict=True):
         assert back["item"] >= take["waypoint"]
-    # no ping-pong: a hand-back is never followed by a take-over for the same obstacle
-    takes = f.of_type("assist_takeover")
-    assert all(a["obstacle"] != b["obstacle"] for a, b in zip(takes, takes[1:], strict=False))
+    # no ping-pong: a hand-back is never followed by a take-over for the same obstacle on the
+    # same leg (rtl_home's RTL leg meets its obstacle again, legitimately)
+    takes = [(t["obstacle"], t["waypoint"]) for t in f.of_type("assist_takeover")]
+    assert len(set(takes)) == len(takes), takes
     # only around obstacles: most of the time in AUTO
     assert a["guided_share"] < 0.5
 
