@@ -26,7 +26,6 @@ logs as a GUIDED mission. The decisions are :mod:`.assist`'s (pure); the safety 
 from __future__ import annotations
 
 import asyncio
-import math
 from typing import Any
 
 import numpy as np
@@ -46,6 +45,7 @@ from .assist import (
     next_bend,
     track_from_items,
 )
+from .pacing import StepPacer
 from .setpoint import geofence
 from .vehicle import RoverMode, VehicleState
 
@@ -204,10 +204,7 @@ class _Assist:
                                    seed=svc.seed)
         except ValueError as exc:
             raise ConfigError("<service>", "planner", str(exc)) from None
-        step_m = float(self.pcfg.step_m)
-        last_pos: np.ndarray | None = None
-        last_tick = -math.inf
-        travelled = 0.0
+        pacer = StepPacer(float(self.pcfg.step_m))
         while svc.supervisor.phase in (sv.Phase.FLYING, sv.Phase.STALE, sv.Phase.STALE_HELD):
             await self._next_change()
             s = svc.backend.state
@@ -227,24 +224,14 @@ class _Assist:
                 blocking.add(nb.obstacle)
                 bends, bend = await self._detour(pos, goal), 0
                 planner.set_goal(bends[0])
+                pacer.now()
             nxt = next_bend(bends, bend, pos, svc._obstacles, need, tol)
             if nxt != bend:
                 bend = nxt
                 planner.set_goal(bends[bend])
-            if last_pos is not None:
-                travelled += float(np.hypot(*(pos - last_pos)))
-            last_pos = pos
-            now = svc.clock.now()
-            if travelled < step_m and now - last_tick < step_m / (0.5 * svc._speed_cmd):
-                continue
-            travelled, last_tick = 0.0, now
-            step = planner.step(pos, heading=s.heading_deg, speed=s.speed_m_s,
-                                t=s.time_boot_s, step_m=step_m)
-            for ev in step.events:
-                svc._escape_event(ev, s, handback)
-            svc._set_target(svc._make_setpoint(pos, step, goal, s.heading_deg, self.pcfg))
-            if svc._target is not None and svc.streaming:
-                svc._pace(pos)
+                pacer.now()  # steer for the new bend at once
+            if pacer.due(pos, svc.clock.now(), svc._speed_cmd):
+                await svc.plan_step(planner, s, bends[bend], handback, self.pcfg)
         self.guided_s += svc.clock.now() - started
 
     async def _detour(self, pos: np.ndarray | None, goal: np.ndarray) -> np.ndarray:

@@ -69,6 +69,7 @@ from .assist import AssistRules
 from .assisting import assist_mission
 from .backends.base import Setpoint, VehicleBackend, bearing_deg
 from .events import Event, EventLog, json_safe
+from .pacing import StepPacer
 from .readiness import arm_backoff, readiness
 from .setpoint import geofence, make_setpoint, pace, safe_carrot
 from .traffic import Traffic, announce
@@ -185,9 +186,6 @@ class RunReport:
                          escapes=self.escapes, events=list(self.events), records=self.records)
 
 
-# A boat slower than this fraction of its cruise speed still gets a planner step per the time
-# one step takes at that speed, so a stall is seen by the trap test.
-_STALL_FRACTION = 0.5
 _SUBSCRIBER_QUEUE = 10_000  # events kept for a slow events() consumer before the oldest go
 
 
@@ -738,26 +736,16 @@ class GuidanceService:
         await self._ticks(planner, mission, pcfg)
 
     async def _ticks(self, planner: Any, mission: Mission, pcfg: Any) -> None:
-        """One planner step each time the boat has covered the planner's ``step_m``.
-
-        The planner's trap test compares the displacement over its last few steps with the
-        step length, so it must see positions sampled a step apart, as in its kinematic runs:
-        sampled at every 0.1 s telemetry message it would take a boat circling in a minimum for
-        one moving straight. A step is also taken when the time for one step at half the
-        commanded speed has passed (a stalled boat is trapped, not ignored), and at once when
-        the boat is within the goal tolerance.
-        """
-        step_m = float(pcfg.step_m)
+        """One planner step each time the boat has covered the planner's ``step_m``
+        (:class:`StepPacer`), at once when it is within the goal tolerance."""
         tolerance = float(pcfg.goal_tolerance_m)
+        pacer = StepPacer(float(pcfg.step_m))
         leg = 0
         # Plan first on a position received after the mission started: the one held over from
         # the start-up sequence (GUIDED, arming) is up to a telemetry interval old, and a tick
         # planned from it would send its setpoint that late after the fix it steers from.
         self._position.clear()
         last_seq = self.backend.state.position_seq
-        last_pos: np.ndarray | None = None
-        travelled = 0.0
-        last_tick = -math.inf
         while True:
             await self._position.wait()
             self._position.clear()
@@ -768,25 +756,10 @@ class GuidanceService:
                 continue
             last_seq = s.position_seq
             pos = s.position_ned
-            if last_pos is not None:
-                travelled += float(np.hypot(*(pos - last_pos)))
-            last_pos = pos
-            now = self.clock.now()
-            max_interval = step_m / (_STALL_FRACTION * self._speed_cmd)
             near_goal = float(np.hypot(*(mission.goals[leg] - pos))) <= tolerance
-            if not (travelled >= step_m or now - last_tick >= max_interval or near_goal):
+            if not pacer.due(pos, self.clock.now(), self._speed_cmd, near_goal):
                 continue
-            travelled, last_tick = 0.0, now
-            args = (pos,)
-            kw = {"heading": s.heading_deg, "speed": s.speed_m_s, "t": s.time_boot_s,
-                  "step_m": step_m}
-            # On a chart an escape search takes tens of ms: off the loop, so heartbeats and
-            # setpoints keep their cadence. Small maps step inline (microseconds, and
-            # deterministic under a simulated clock).
-            step = (await asyncio.to_thread(planner.step, *args, **kw)
-                    if self._obstacles.indexed else planner.step(*args, **kw))
-            for ev in step.events:
-                self._escape_event(ev, s, leg)
+            step = await self.plan_step(planner, s, mission.goals[leg], leg, pcfg)
             if step.reached:
                 leg += 1
                 self.report.legs_reached = leg
@@ -795,13 +768,32 @@ class GuidanceService:
                     await self._feed(sv.MissionCompleted(leg, self.clock.now() - self._start_time))
                     return
                 planner.set_goal(mission.goals[leg])
-                last_tick = -math.inf  # plan the next leg at once
-                continue
-            sp = self._make_setpoint(pos, step, mission.goals[leg], s.heading_deg, pcfg)
-            self.timings.planned(sp)
-            self._set_target(sp)
-            if self._target is not None and self.streaming:
-                self._pace(pos)
+                pacer.now()  # plan the next leg at once
+
+    async def plan_step(self, planner: Any, s: VehicleState, goal: np.ndarray, leg: int,
+                        pcfg: Any) -> Any:
+        """One planner tick from the boat's state ``s`` toward ``goal``: the step (its escape
+        events recorded against ``leg``) and, unless it reached the goal, its setpoint made the
+        streamed target, with the pace near obstacles. The seam every steering loop uses (the
+        missions here, AUTO-assist's take-overs)."""
+        pos = s.position_ned
+        kw = {"heading": s.heading_deg, "speed": s.speed_m_s, "t": s.time_boot_s,
+              "step_m": float(pcfg.step_m)}
+        # On a chart an escape search takes tens of ms: off the loop, so heartbeats and
+        # setpoints keep their cadence. Small maps step inline (microseconds, and
+        # deterministic under a simulated clock).
+        step = (await asyncio.to_thread(planner.step, pos, **kw)
+                if self._obstacles.indexed else planner.step(pos, **kw))
+        for ev in step.events:
+            self._escape_event(ev, s, leg)
+        if step.reached:
+            return step
+        sp = self._make_setpoint(pos, step, goal, s.heading_deg, pcfg)
+        self.timings.planned(sp)
+        self._set_target(sp)
+        if self._target is not None and self.streaming:
+            self._pace(pos)
+        return step
 
     def _make_setpoint(self, pos: np.ndarray, step: Any, goal: np.ndarray,
                        heading_deg: float | None = None, pcfg: Any = None) -> Setpoint | None:
