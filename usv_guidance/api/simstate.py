@@ -17,7 +17,7 @@ from __future__ import annotations
 import asyncio
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 from ..errors import LinkError, UsvGuidanceError
@@ -122,14 +122,21 @@ async def _open(url: str, timeout_s: float) -> Transport:
 async def follow_simstate(url: str, truth: SimstateTruth, *,
                           autopilot: tuple[int, int] = (1, 1),
                           on_message: Callable[[SimstateTruth], None] | None = None,
-                          connect_timeout_s: float = 10.0) -> None:
+                          connect_timeout_s: float = 10.0,
+                          before: Callable[[Transport, MavlinkCodec], Awaitable[None]]
+                          | None = None) -> None:
     """Open ``url``, ask the autopilot for SIMSTATE and feed ``truth`` until cancelled.
 
-    ``on_message(truth)`` runs after every message (the replay's sim-time budget). Raises
-    :class:`TruthLinkError` if the link does not open or the request is refused."""
+    ``on_message(truth)`` runs after every message (the replay's sim-time budget);
+    ``before(transport, codec)`` once the link is open, first (a ground station's work on this
+    link, e.g. uploading the operator's mission: SERIAL1 opens only once SERIAL0 has the
+    service). Raises :class:`TruthLinkError` if the link does not open or the request is
+    refused."""
     transport = await _open(url, connect_timeout_s)
     codec = MavlinkCodec(*TRUTH_SOURCE)
     try:
+        if before is not None:
+            await before(transport, codec)
         transport.send(interval_requests(codec, autopilot))
         while True:
             for msg in codec.receive_data(await transport.recv()):

@@ -26,6 +26,7 @@ logs as a GUIDED mission. The decisions are :mod:`.assist`'s (pure); the safety 
 from __future__ import annotations
 
 import asyncio
+import math
 from typing import Any
 
 import numpy as np
@@ -46,6 +47,7 @@ from .assist import (
     track_from_items,
 )
 from .pacing import StepPacer
+from .readiness import arm_backoff, readiness
 from .setpoint import geofence
 from .vehicle import RoverMode, VehicleState
 
@@ -106,9 +108,7 @@ class _Assist:
         if arm and not svc.backend.state.armed:
             await svc._arm(svc._deadline(svc._boot_timeout()))
         if auto and svc.backend.state.mode != RoverMode.AUTO:
-            err = await svc._command_mode(RoverMode.AUTO, "assist")
-            if err is not None:
-                raise err
+            await self._select_auto()
         await svc._wait_for(lambda s: s.armed and s.mode == RoverMode.AUTO, cfg.ready_timeout_s,
                             "the boat was not armed and in AUTO in time")
         svc._start_time = svc.clock.now()
@@ -130,6 +130,26 @@ class _Assist:
                 continue
             await self._next_change()
         svc.report.legs_reached = self._passed(svc.backend.state)
+
+    async def _select_auto(self) -> None:
+        """AUTO, retried with the arming back-off: Rover arms before its EKF has an absolute
+        position and refuses AUTO (FAILED) until it has (seen on the real SITL, a few seconds
+        of sim time after arming)."""
+        svc = self.svc
+        deadline = svc._deadline(svc._boot_timeout())
+        tries = 0
+        while True:
+            left = 0.0 if math.isinf(deadline) else max(deadline - svc.clock.now(), 1e-3)
+            await svc._wait_for(lambda s: readiness(s).position and readiness(s).can_command_mode,
+                                left, "the autopilot's EKF has no absolute position")
+            tries += 1
+            err = await svc._command_mode(RoverMode.AUTO, "assist")
+            if err is None:
+                return
+            if err.result in ("UNSUPPORTED", "DENIED") or svc.clock.now() >= deadline:
+                raise err
+            svc._record("mode_retry", to="AUTO", reason=str(err))
+            await svc._until(lambda s: False, arm_backoff(tries))
 
     def _blocked(self, s: VehicleState) -> Blocked | None:
         m = s.mission

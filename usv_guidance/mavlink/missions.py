@@ -1,22 +1,26 @@
-"""The MAVLink mission protocol's download, for any mission type (mission, fence, rally).
+"""The MAVLink mission protocol's download and upload, for any mission type (mission, fence,
+rally).
 
 :func:`download_items` runs MISSION_REQUEST_LIST -> MISSION_COUNT -> MISSION_REQUEST_INT(seq) ->
 MISSION_ITEM_INT ... -> MISSION_ACK for one mission type over any :class:`MessageExchange`
 (``send(msg)`` and ``await expect(match, timeout_s)``), with a retry per item. The items come
 back as :class:`MissionItem` in the protocol's units (lat/lon in degE7); turning them into goals
 or a fence is the scenario layer's job (:mod:`usv_guidance.scenario.mission`).
+:func:`upload_items` is a ground station's upload (MISSION_COUNT, then each item the peer
+requests, to its MISSION_ACK), for the benches and tests that plan an operator's mission.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 from ..errors import CommandRejected
 from .codec import mavlink
 
-__all__ = ["MissionItem", "MessageExchange", "download_items", "mission_result_name"]
+__all__ = ["MissionItem", "MessageExchange", "download_items", "upload_items",
+           "mission_result_name"]
 
 
 @dataclass(frozen=True)
@@ -113,6 +117,46 @@ async def _fetch(
             raise CommandRejected(name, mission_result_name(msg.type), f"at item {seq}")
         return _item(msg, mission_type)
     raise CommandRejected(name, "TIMEOUT", f"no item {seq}")
+
+
+async def upload_items(
+    link: MessageExchange,
+    items: Sequence[mavlink.MAVLink_message],
+    mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION,
+    *,
+    timeout_s: float = 1.5,
+    retries: int = 5,
+) -> None:
+    """Upload ``items`` (MISSION_ITEM_INT, in order); returns at the peer's MISSION_ACK
+    accepted, raises CommandRejected on a refusal or ``retries`` silences in a row (the last
+    message is sent again after each)."""
+    mav = mavlink.MAVLink(None)
+    name = f"mission upload (type {mission_type})"
+
+    def is_reply(m: mavlink.MAVLink_message) -> bool:
+        return (m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
+                and getattr(m, "mission_type", 0) == mission_type)
+
+    last = mav.mission_count_encode(*link.target, len(items), mission_type)
+    silences = 0
+    while True:
+        link.send(last)
+        msg = await link.expect(is_reply, timeout_s)
+        if msg is None:
+            silences += 1
+            if silences > retries:
+                raise CommandRejected(name, "TIMEOUT", "no request or ack")
+            continue
+        silences = 0
+        if msg.get_type() == "MISSION_ACK":
+            if msg.type == mavlink.MAV_MISSION_ACCEPTED:
+                return
+            if msg.type != mavlink.MAV_MISSION_INVALID_SEQUENCE:  # that one: a resent item
+                raise CommandRejected(name, mission_result_name(msg.type), "refused")
+            continue
+        if not 0 <= msg.seq < len(items):
+            raise CommandRejected(name, "INVALID_SEQUENCE", f"item {msg.seq} requested")
+        last = items[msg.seq]
 
 
 def mission_result_name(code: int) -> str:
