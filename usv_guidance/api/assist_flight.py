@@ -80,8 +80,12 @@ class AssistMission:
         return out
 
     def scenario(self, with_obstacles: bool = True) -> Scenario:
+        # An explicit origin: the service moves the obstacles from it into the EKF's frame
+        # (a real Rover's EKF origin is where GPS first fixed, metres from home).
+        o = DEFAULT_ORIGIN
         data: dict[str, Any] = {"name": self.name, "start": list(self.start),
-                                "goals": [list(w) for w in self.waypoints]}
+                                "goals": [list(w) for w in self.waypoints],
+                                "origin": {"lat": o.lat, "lon": o.lon}}
         if with_obstacles:
             data.update(self.scenario_extra)
             data["obstacles"] = list(self.obstacles)

@@ -29,7 +29,6 @@ from ..mavlink.codec import load_signing_key
 from ..mavlink.connection import Endpoint, Transport, parse_endpoint
 from ..mavlink.tlog import TlogWriter
 from ..planner.apf import PLANNERS
-from ..planner.obstacles import Obstacles
 from ..scenario import Scenario, load_mission, mission_from_scenario
 from ..scenario.mission import Mission
 from ..schema import replace_nested
@@ -225,9 +224,8 @@ class Companion:
         exclusions and the obstacles of these scenario or mission files; their start and goals
         are ignored). ``arm`` / ``auto``: arm and select AUTO first. The figures are in the
         report's ``assist``."""
-        extra = Obstacles()
-        for m in obstacles:
-            extra = extra.merged(as_mission(m).obstacles)
+        # moved into the EKF's frame by the service, once it knows the origin
+        extra = [as_mission(m) for m in obstacles]
         return await self._service.assist(obstacles=extra, arm=arm, auto=auto)
 
     def events(self) -> AsyncIterator[Event]:

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -35,6 +36,7 @@ from ..errors import CommandRejected, ConfigError
 from ..planner.apf import make_planner
 from ..planner.obstacles import Obstacles
 from ..planner.visibility import VisibilityGraph
+from ..scenario.mission import Mission
 from . import supervisor as sv
 from .assist import (
     AssistRules,
@@ -51,6 +53,8 @@ from .readiness import arm_backoff, readiness
 from .setpoint import geofence
 from .vehicle import RoverMode, VehicleState
 
+# Obstacles already in the autopilot's frame, or missions (files) whose obstacles are moved there
+Extra = Obstacles | Sequence[Mission]
 # The service is typed Any here: this module is its friend (it drives the service's loops and
 # records), and importing it back would make a cycle.
 GuidanceService = Any
@@ -62,7 +66,7 @@ _POLL_S = 0.2
 
 
 class _Assist:
-    def __init__(self, svc: GuidanceService, rules: AssistRules, obstacles: Obstacles,
+    def __init__(self, svc: GuidanceService, rules: AssistRules, obstacles: Extra,
                  pcfg: Any) -> None:
         self.svc = svc
         self.rules = rules
@@ -102,7 +106,8 @@ class _Assist:
         svc, cfg = self.svc, self.svc.config
         await svc._link_up()
         fence = await svc._download_fence()
-        obstacles = self.extra.merged(fence.exclusions) if len(fence.exclusions) else self.extra
+        extra = await self._in_frame()
+        obstacles = extra.merged(fence.exclusions) if len(fence.exclusions) else extra
         svc._obstacles, svc._geofence = obstacles, geofence(fence, cfg)
         await self.download()
         if arm and not svc.backend.state.armed:
@@ -130,6 +135,19 @@ class _Assist:
                 continue
             await self._next_change()
         svc.report.legs_reached = self._passed(svc.backend.state)
+
+    async def _in_frame(self) -> Obstacles:
+        """The extra obstacles in the autopilot's frame: a file's, with its ``origin``, moved
+        there through lat/lon. Rover's EKF origin is where GPS first fixed, not the file's
+        origin nor even home: on the real SITL the boat drifted 5 m during boot, and obstacles
+        taken as relative to the EKF origin were 5 m off (1.2 m of hull clearance left)."""
+        if isinstance(self.extra, Obstacles):
+            return self.extra
+        origin = await self.svc._origin()
+        out = Obstacles()
+        for m in self.extra:
+            out = out.merged(m.in_frame(origin).obstacles)
+        return out
 
     async def _select_auto(self) -> None:
         """AUTO, retried with the arming back-off: Rover arms before its EKF has an absolute
@@ -299,7 +317,7 @@ class _Assist:
                 "skipped": sorted(self.skipped)}
 
 
-async def assist_mission(svc: GuidanceService, *, rules: AssistRules, obstacles: Obstacles,
+async def assist_mission(svc: GuidanceService, *, rules: AssistRules, obstacles: Extra,
                          arm: bool, auto: bool, planner_config: Any) -> None:
     """Assist the autopilot's current mission to its end (see the module docstring); the
     figures go to ``svc.report.assist``."""

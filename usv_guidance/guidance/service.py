@@ -49,7 +49,7 @@ import logging
 import math
 import time
 from collections import deque
-from collections.abc import AsyncIterator, Awaitable, Callable, Iterable
+from collections.abc import AsyncIterator, Awaitable, Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -347,10 +347,12 @@ class GuidanceService:
         return await self._flight(self._fly(mission, arm=arm, set_guided=set_guided,
                                             planner_config=planner_config))
 
-    async def assist(self, *, obstacles: Obstacles | None = None, arm: bool = False,
-                     auto: bool = False, planner_config: Any = None) -> RunReport:
+    async def assist(self, *, obstacles: Obstacles | Sequence[Mission] | None = None,
+                     arm: bool = False, auto: bool = False, planner_config: Any = None
+                     ) -> RunReport:
         """AUTO-assist the autopilot's current mission to its end (:mod:`.assisting`):
-        ``obstacles`` beside the autopilot's fence; ``arm``/``auto``: arm / select AUTO first
+        ``obstacles`` beside the autopilot's fence (missions: theirs, moved into the EKF's
+        frame); ``arm``/``auto``: arm / select AUTO first
         (else wait for the operator). Outcome "reached" at the mission's last item, "aborted"
         when a pilot changed the mode; the figures in ``report.assist``."""
         if not self._tasks:
@@ -397,8 +399,8 @@ class GuidanceService:
         finally:
             self._subscribers.remove(q)
 
-    async def run(self, *, assist: bool = False, obstacles: Obstacles | None = None
-                  ) -> RunReport:
+    async def run(self, *, assist: bool = False,
+                  obstacles: Obstacles | Sequence[Mission] | None = None) -> RunReport:
         """Connect, fly (see the module docstring), close; the report of the whole run.
         ``assist``: AUTO-assist the autopilot's mission instead, each time the operator
         selects AUTO (once when ``one_shot``), with ``obstacles`` beside its fence."""
@@ -611,7 +613,7 @@ class GuidanceService:
             await self._wait_for(lambda s: not s.guided, 0.0, "")
             self.mission = None
 
-    async def _assisted(self, obstacles: Obstacles | None) -> None:
+    async def _assisted(self, obstacles: Obstacles | Sequence[Mission] | None) -> None:
         """What run(assist=True) does: assist each mission the operator starts in AUTO."""
         while True:
             await self.assist(obstacles=obstacles, arm=self.arm)
