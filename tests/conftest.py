@@ -38,6 +38,12 @@ def sitl_instance() -> int:
 
 
 @pytest.fixture
+def sitl_instances() -> Callable[[], int]:
+    """A factory of instance numbers, for a test that starts SITLs itself (one per call)."""
+    return next_free_instance
+
+
+@pytest.fixture
 def sitl_dir() -> Path:
     """The folder holding ``start-boat`` (or, from the environment, the launcher itself);
     skips, naming it, only where it is absent."""

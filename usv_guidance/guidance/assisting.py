@@ -63,6 +63,7 @@ __all__ = ["assist_mission"]
 
 _COMPLETE_TEXT = "Mission Complete"
 _POLL_S = 0.2
+_CONFIRM_S = 3.0  # armed and AUTO shown by a heartbeat within this (service clock)
 
 
 class _Assist:
@@ -110,10 +111,7 @@ class _Assist:
         obstacles = extra.merged(fence.exclusions) if len(fence.exclusions) else extra
         svc._obstacles, svc._geofence = obstacles, geofence(fence, cfg)
         await self.download()
-        if arm and not svc.backend.state.armed:
-            await svc._arm(svc._deadline(svc._boot_timeout()))
-        if auto and svc.backend.state.mode != RoverMode.AUTO:
-            await self._select_auto()
+        await self._armed_in_auto(arm, auto)
         await svc._wait_for(lambda s: s.armed and s.mode == RoverMode.AUTO, cfg.ready_timeout_s,
                             "the boat was not armed and in AUTO in time")
         svc._start_time = svc.clock.now()
@@ -149,17 +147,38 @@ class _Assist:
             out = out.merged(m.in_frame(origin).obstacles)
         return out
 
-    async def _select_auto(self) -> None:
-        """AUTO, retried with the arming back-off: Rover arms before its EKF has an absolute
-        position and refuses AUTO (FAILED) until it has (seen on the real SITL, a few seconds
-        of sim time after arming)."""
+    async def _armed_in_auto(self, arm: bool, auto: bool) -> None:
+        """Arm (``arm``) and select AUTO (``auto``), both once the EKF has an absolute
+        position, until the heartbeat shows both. On the real SITL, Rover 4.7 acknowledged an
+        arm before its EKF used GPS and disarmed at once ("Throttle armed", "Throttle
+        disarmed"), and refused AUTO (FAILED) until the EKF had a position."""
         svc = self.svc
         deadline = svc._deadline(svc._boot_timeout())
+        while (arm or auto) and not (svc.backend.state.armed
+                                     and svc.backend.state.mode == RoverMode.AUTO):
+            await self._positioned(deadline)
+            if arm and not svc.backend.state.armed:
+                await svc._arm(deadline)
+            if auto and svc.backend.state.mode != RoverMode.AUTO:
+                await self._select_auto(deadline)
+            if await svc._until(lambda s: s.armed and s.mode == RoverMode.AUTO, _CONFIRM_S):
+                return
+            if svc.clock.now() >= deadline:
+                raise CommandRejected("assist", "NOT_READY", "not armed and in AUTO in time")
+            svc._record("mode_retry", to="AUTO", reason="not armed and in AUTO on the heartbeat")
+
+    async def _positioned(self, deadline: float) -> None:
+        svc = self.svc
+        left = 0.0 if math.isinf(deadline) else max(deadline - svc.clock.now(), 1e-3)
+        await svc._wait_for(lambda s: readiness(s).position and readiness(s).can_command_mode,
+                            left, "the autopilot's EKF has no absolute position")
+
+    async def _select_auto(self, deadline: float) -> None:
+        """AUTO, retried with the arming back-off while Rover refuses it."""
+        svc = self.svc
         tries = 0
         while True:
-            left = 0.0 if math.isinf(deadline) else max(deadline - svc.clock.now(), 1e-3)
-            await svc._wait_for(lambda s: readiness(s).position and readiness(s).can_command_mode,
-                                left, "the autopilot's EKF has no absolute position")
+            await self._positioned(deadline)
             tries += 1
             err = await svc._command_mode(RoverMode.AUTO, "assist")
             if err is None:
