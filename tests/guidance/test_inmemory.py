@@ -5,7 +5,6 @@ over-the-wire proof; these cover the same rules and the new ones, faster."""
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -18,7 +17,7 @@ from usv_guidance.guidance.vehicle import RoverMode
 from usv_guidance.scenario import mission_from_scenario
 from usv_guidance.scenario.mission import Mission
 from usv_guidance.sim.server import build_autopilot
-from usv_guidance.testing.inmemory import InMemoryLink
+from usv_guidance.testing.inmemory import Flight, InMemoryLink, fly_in_memory
 
 WALL_TIMEOUT_S = 60
 SET_MODE, ARM_DISARM, SET_INTERVAL = 176, 400, 511
@@ -31,49 +30,14 @@ def scenario(short_mission):
     return short_mission
 
 
-@dataclasses.dataclass
-class Flight:
-    report: RunReport
-    link: InMemoryLink
-    records: list[dict[str, Any]]
-
-    def of_type(self, kind: str) -> list[dict[str, Any]]:
-        return [r for r in self.records if r["type"] == kind]
-
-    def setpoint_times(self) -> list[float]:
-        return [t for t, m in self.link.received if m.get_type().startswith("SET_POSITION")]
-
-    def commands_after(self, t: float, command: int) -> list[float]:
-        return [at for at, m in self.link.received
-                if at > t and m.get_type() == "COMMAND_LONG" and m.command == command]
-
-
 def fly(scenario: Any, *, hooks: tuple[Callable[[InMemoryLink, GuidanceService], None], ...]
         = (), max_sim_s: float = 200.0, **service: Any) -> Flight:
     """run() as the commands do (set GUIDED, arm, fly the given mission), over memory."""
-    cfg = load_config()
-    svc_cfg = dataclasses.replace(cfg.service, **service)
-    link = InMemoryLink(build_autopilot(scenario, cfg.sim), max_sim_s=max_sim_s)
-    records: list[dict[str, Any]] = []
-
-    async def go() -> RunReport:
-        backend = link.backend(svc_cfg)
-        async with backend:
-            svc = GuidanceService(svc_cfg, cfg.planner, backend,
-                                  mission=mission_from_scenario(scenario), set_guided=True,
-                                  arm=True, on_record=records.append)
-            for hook in hooks:
-                link.hooks.append(lambda lk, h=hook: h(lk, svc))
-            link.hooks.append(lambda lk: lk.t_s >= max_sim_s - 1 and svc.request_stop("budget"))
-            sim = asyncio.create_task(link.run())
-            try:
-                async with asyncio.timeout(WALL_TIMEOUT_S):
-                    return await svc.run()
-            finally:
-                link.stop()
-                await sim
-
-    return Flight(asyncio.run(go()), link, records)
+    return fly_in_memory(
+        scenario, lambda svc: svc.run(), hooks=hooks, max_sim_s=max_sim_s,
+        wall_timeout_s=WALL_TIMEOUT_S, service_kwargs={
+            "mission": mission_from_scenario(scenario), "set_guided": True, "arm": True},
+        **service)
 
 
 def once(when: Callable[[InMemoryLink], bool], then: Callable[[InMemoryLink, Any], None],

@@ -42,7 +42,7 @@ from .offline import as_config
 from .simstate import SimstateTruth, follow_simstate
 
 __all__ = ["AssistMission", "AssistResult", "MISSIONS", "fly_assist", "mission_messages",
-           "extra_distance"]
+           "extra_distance", "upload_to_core"]
 
 _GLOBAL_REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 _CHARTS = Path(__file__).resolve().parents[2] / "tests" / "data" / "charts"
@@ -196,6 +196,16 @@ class _CoreExchange:
     def drain(self, _ap: Any) -> None:
         for _ in self.ap.outgoing(self.link):  # nobody reads this link after the upload
             pass
+
+
+def upload_to_core(autopilot: Any, mission: AssistMission,
+                   target: tuple[int, int] = (1, 1)) -> None:
+    """``mission`` into the mock's core (:class:`~usv_guidance.sim.autopilot.Autopilot`) by
+    the mission protocol, from a ground station's link of its own, before it runs."""
+    gcs = _CoreExchange(autopilot, target)
+    origin = mission.scenario().origin or DEFAULT_ORIGIN
+    asyncio.run(upload_items(gcs, mission_messages(mission, target, origin)))
+    autopilot.hooks.append(gcs.drain)
 
 
 class _LinkExchange:

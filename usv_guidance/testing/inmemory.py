@@ -22,23 +22,33 @@ Tests watch and steer the flight through :attr:`InMemoryLink.hooks` (called with
 every tick, in sim time), :attr:`InMemoryLink.received` (every message the autopilot got from
 the service, with the sim time) and :meth:`InMemoryLink.gcs_command` (a COMMAND_LONG from a
 ground station, as a pilot or an operator would send).
+
+:func:`fly_in_memory` is the whole runner the tests share: the service built on such a link
+from the default config (with ``service:`` overrides), hooks given the service too, a sim-time
+budget, one coroutine flying (``svc.run()``, an assist...), and a :class:`Flight` to judge.
 """
 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
-from collections.abc import Callable
+import math
+from collections.abc import Awaitable, Callable, Sequence
 from typing import Any
 
+from ..config import load_config
 from ..errors import LinkError
 from ..guidance.backends.codec import CodecBackend
+from ..guidance.service import GuidanceService, RunReport
 from ..guidance.vehicle import AutopilotClock, Clock
 from ..mavlink.codec import MavlinkCodec, mavlink
 from ..mavlink.connection import Endpoint
+from ..scenario import Scenario
 from ..sim.autopilot import Autopilot
+from ..sim.server import build_autopilot
 
-__all__ = ["InMemoryLink", "ServiceEnd"]
+__all__ = ["InMemoryLink", "ServiceEnd", "Flight", "fly_in_memory"]
 
 log = logging.getLogger(__name__)
 
@@ -170,3 +180,75 @@ class InMemoryLink:
         for msg in self._codec.receive_data(data):
             self.received.append((self.t_s, msg))
             self.autopilot.handle(msg, self.link_id)
+
+
+@dataclasses.dataclass
+class Flight:
+    """One flight over memory: the service's report, the link (the mock's truth and what it
+    received), every record the service wrote."""
+
+    report: RunReport
+    link: InMemoryLink
+    records: list[dict[str, Any]]
+
+    def of_type(self, kind: str) -> list[dict[str, Any]]:
+        return [r for r in self.records if r["type"] == kind]
+
+    def setpoint_times(self) -> list[float]:
+        return [t for t, m in self.link.received if m.get_type().startswith("SET_POSITION")]
+
+    def commands_after(self, t: float, command: int) -> list[float]:
+        return [at for at, m in self.link.received
+                if at > t and m.get_type() == "COMMAND_LONG" and m.command == command]
+
+    @property
+    def distance_m(self) -> float:
+        """The true distance flown while armed."""
+        tr = [s for s in self.link.autopilot.truth.track if s.armed]
+        return sum(math.hypot(b.n_m - a.n_m, b.e_m - a.e_m)
+                   for a, b in zip(tr, tr[1:], strict=False))
+
+    @property
+    def contacts(self) -> int:
+        return len(self.link.autopilot.truth.collisions)
+
+
+Hook = Callable[[InMemoryLink, GuidanceService], None]
+
+
+def fly_in_memory(scenario: Scenario,
+                  fly: Callable[[GuidanceService], Awaitable[RunReport]], *,
+                  service_kwargs: dict[str, Any] | None = None, hooks: Sequence[Hook] = (),
+                  prepare: Callable[[InMemoryLink], None] | None = None,
+                  max_sim_s: float = 200.0, wall_timeout_s: float = 60.0,
+                  **service: Any) -> Flight:
+    """The mock of ``scenario`` and a service over memory, ``fly(service)`` to its end.
+
+    ``service``: ``service:`` config overrides; ``service_kwargs``: the service's own
+    (mission, arm...); ``prepare(link)``: before anything runs (a mission uploaded);
+    ``hooks``: after every tick, with the service; at ``max_sim_s`` the service is asked to
+    stop, and the whole flight may take ``wall_timeout_s``."""
+    cfg = load_config()
+    svc_cfg = dataclasses.replace(cfg.service, **service)
+    link = InMemoryLink(build_autopilot(scenario, cfg.sim), max_sim_s=max_sim_s)
+    if prepare is not None:
+        prepare(link)
+    records: list[dict[str, Any]] = []
+
+    async def go() -> RunReport:
+        backend = link.backend(svc_cfg)
+        async with backend:
+            svc = GuidanceService(svc_cfg, cfg.planner, backend, on_record=records.append,
+                                  **(service_kwargs or {}))
+            for hook in hooks:
+                link.hooks.append(lambda lk, h=hook: h(lk, svc))
+            link.hooks.append(lambda lk: lk.t_s >= max_sim_s - 1 and svc.request_stop("budget"))
+            sim = asyncio.create_task(link.run())
+            try:
+                async with asyncio.timeout(wall_timeout_s):
+                    return await fly(svc)
+            finally:
+                link.stop()
+                await sim
+
+    return Flight(asyncio.run(go()), link, records)
