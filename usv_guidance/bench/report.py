@@ -28,7 +28,7 @@ from ..guidance.events import json_safe
 __all__ = ["PARTS", "machine_info", "git_state", "save_part", "load_parts", "write_report",
            "goals", "jsonable"]
 
-PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale")
+PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "assist")
 
 
 # ---------------------------------------------------------------------- data in and out
@@ -247,6 +247,8 @@ def write_report(out: Path, bench_dir: Path) -> Path:
         lines += _encounter_section(parts["encounters"])
     if "map-scale" in parts:
         lines += _map_scale_section(parts["map-scale"], plots)
+    if "assist" in parts:
+        lines += _assist_section(parts["assist"])
     lines += _closing(parts, gl)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(out.suffix + ".tmp")
@@ -681,6 +683,40 @@ def _encounter_section(part: dict[str, Any]) -> list[str]:
             e["method"], "", *summary_lines(e["rows"]),
             "Per case: `docs/bench/encounters.json` (or `python -m "
             "usv_guidance.bench.encounters` for the markdown table).", ""]
+
+
+# ---------------------------------------------------------------------- AUTO-assist
+def _assist_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
+    out = []
+    for r in rows:
+        if "error" in r:
+            out.append([f"`{r['mission']}`", f"failed: {r['error']}", *[""] * 7])
+            continue
+        out.append([f"`{r['mission']}`", _f(r["reached"]), str(r["hull_contacts"]),
+                    _pct(r["guided_share"]), str(r["takeovers"]), str(r["handbacks"]),
+                    _f(r["least_clearance_m"], 1, " m"),
+                    f"{_f(r['distance_m'], 0, ' m')} / {_f(r['baseline_m'], 0, ' m')}",
+                    _pct(r["extra_distance"])])
+    return out
+
+
+def _assist_section(part: dict[str, Any]) -> list[str]:
+    a = part["data"]
+    header = ["mission", "reached", "hull contacts", "GUIDED share", "take-overs",
+              "hand-backs", "least hull clearance", "distance / plain AUTO", "extra distance"]
+    lines = ["## AUTO-assist", "", a["method"], ""]
+    lines += _table(["mission", "waypoints", "obstacles", "track length", "DO_CHANGE_SPEED",
+                     "RTL at the end"],
+                    [[f"`{m['name']}`", str(m["waypoints"]), str(m["obstacles"]),
+                      _f(m["length_m"], 0, " m"), _f(m["speed"], 1, " m/s"), _f(m["rtl"])]
+                     for m in a["missions"]])
+    lines += ["**On the mock**:", ""] + _table(header, _assist_rows(a["rows"]))
+    real = a["real"]
+    if real.get("missing"):
+        return lines + [f"**On the real autopilot**: not measured: {real['missing']}.", ""]
+    lines += [f"**On the real autopilot** (ArduPilot Rover SITL, motorboat, speedup "
+              f"{real['speedup']:g}; truth from SIMSTATE):", ""]
+    return lines + _table(header, _assist_rows(real["rows"]))
 
 
 def _closing(parts: dict[str, dict[str, Any]], gl: list[Goal]) -> list[str]:

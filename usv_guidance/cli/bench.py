@@ -4,8 +4,10 @@ Parts: ``quality`` (every planner over the paper cases, the trap set and the ran
 ``speed`` (step time against obstacle count, the PSO search against pyswarms), ``closed-loop``
 (the service flying the mock SITL), ``sweep`` (parameter sensitivity), ``encounters`` (the
 Imazu cases and random traffic, the rules of the road against plain repulsion), ``map-scale``
-(planner cost on real coastline charts of growing size, against the code before charts);
-``all`` is every part. ``fidelity`` (never part of ``all``: it needs ArduPilot's SITL) flies
+(planner cost on real coastline charts of growing size, against the code before charts),
+``assist`` (AUTO-assist: operator missions in AUTO, the service steering round obstacles, on
+the mock and, with ``--sitl``, on the real SITL); ``all`` is every part. ``fidelity`` (never
+part of ``all``: it needs ArduPilot's SITL) flies
 the same manoeuvres on the mock and on the real Rover motorboat SITL and writes
 ``docs/fidelity.md``.
 Each part saves its results as JSON under ``<out dir>/bench/`` and the report is rendered from
@@ -29,7 +31,7 @@ from ..planner.apf import PLANNERS
 
 __all__ = ["register", "main"]
 
-_PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale")
+_PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "assist")
 _REPO = Path(__file__).resolve().parents[2]
 
 
@@ -51,8 +53,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, default=None, help="config file (default: packaged)")
     p.add_argument("--sitl", type=Path, default=None, metavar="PATH",
                    help="ArduPilot's real SITL, its start-boat or folder (default: "
-                   "$USV_GUIDANCE_ARDUPILOT_SITL): closed loop also flies the paper's cases on it "
-                   "(none: skipped with a note); fidelity needs it")
+                   "$USV_GUIDANCE_ARDUPILOT_SITL): closed loop also flies the paper's cases on it, "
+                   "assist its missions (none: skipped with a note); fidelity needs it")
     p.add_argument("--workers", type=int, default=None,
                    help="processes for quality and sweep (default: every core)")
     p.add_argument("--executor", default="process", metavar="EXECUTOR",
@@ -133,6 +135,10 @@ def _run_part(part: str, config: Any, args: argparse.Namespace, mapper: Any,
     if part == "map-scale":
         from ..bench import map_scale
         return map_scale.bench_part(quick=args.quick, repo=_REPO)
+    if part == "assist":
+        from ..bench import assist
+        return assist.bench_part(config, quick=args.quick, sitl=args.sitl,
+                                 progress=lambda s: print(f"  flying {s}", flush=True))
     from ..bench import closed_loop
     return closed_loop.bench_part(config, quick=args.quick, sitl=args.sitl,
                                   progress=lambda s: print(f"  flying {s}", flush=True))
