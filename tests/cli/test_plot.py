@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from usv_guidance.cli import main
-from usv_guidance.cli.plot import load_flight, track_from_events
+from usv_guidance.cli.plot import load_flight, modes_along, track_from_events
+from usv_guidance.cli.plotting import split_by_mode, time_in_modes
 from usv_guidance.geo import ned_to_latlon
 from usv_guidance.guidance.events import EventLog
 from usv_guidance.mavlink.codec import MavlinkCodec
@@ -142,3 +143,58 @@ def test_plot_of_a_real_replay(tmp_path: Path, capsys) -> None:
     assert f.track_source == "tlog" and len(f.track) > 100 and len(f.obstacles) > 0
     assert np.hypot(*(f.track[-1] - f.goals[-1])) < 10.0
     assert main(["plot", str(ev), "-o", str(tmp_path / "p.png")]) == 0
+
+
+# ---------------------------------------------------------------------- AUTO and GUIDED apart
+def test_track_splits_where_the_mode_class_changes() -> None:
+    track = np.arange(12, dtype=float).reshape(6, 2)
+    modes = ["AUTO", "AUTO", "GUIDED", "GUIDED", "HOLD", "AUTO"]
+    parts = split_by_mode(track, modes)
+    assert [c for c, _ in parts] == ["AUTO", "GUIDED", "other", "AUTO"]
+    # each stretch ends on the next one's first point: the line is unbroken
+    np.testing.assert_array_equal(parts[0][1], track[0:3])
+    np.testing.assert_array_equal(parts[1][1], track[2:5])
+    np.testing.assert_array_equal(parts[2][1], track[4:6])
+    np.testing.assert_array_equal(parts[3][1], track[5:6])
+    assert sum(len(p) for _, p in parts) == len(track) + len(parts) - 1
+
+
+def test_a_track_without_modes_is_one_stretch_and_a_mismatch_is_refused() -> None:
+    assert [c for c, _ in split_by_mode(TRACK, [])] == ["other"]
+    with pytest.raises(ValueError):
+        split_by_mode(TRACK, ["AUTO"])
+
+
+def test_time_in_modes_counts_each_interval_for_the_mode_at_its_start() -> None:
+    t = np.array([0.0, 1.0, 3.0, 6.0, 10.0])
+    got = time_in_modes(t, ["AUTO", "GUIDED", "GUIDED", "MANUAL", "AUTO"])
+    assert got == {"AUTO": 1.0, "GUIDED": 5.0, "other": 4.0}
+
+
+def test_modes_along_follow_the_mode_change_records() -> None:
+    records = [{"type": "mode_change", "time_boot_s": 2.0, "to": "AUTO"},
+               {"type": "mode_change", "time_boot_s": 5.0, "to": "GUIDED"},
+               {"type": "stop", "time_boot_s": 9.0}]
+    assert modes_along(np.array([0.0, 2.0, 4.9, 5.0, 8.0]), records) == [
+        "AUTO", "AUTO", "AUTO", "GUIDED", "GUIDED"]
+    assert modes_along(np.array([1.0]), records[2:]) == []
+
+
+def test_an_assist_flights_plot_states_its_time_in_auto_and_guided(tmp_path: Path,
+                                                                    capsys) -> None:
+    import asyncio
+
+    from usv_guidance.api.assist_flight import MISSIONS, fly_assist
+
+    f = asyncio.run(fly_assist(MISSIONS[2], log_dir=tmp_path))
+    log = next(tmp_path.glob("*.events.jsonl"))
+    flight = load_flight(log, log.with_name(log.name.replace(".events.jsonl", ".tlog")))
+    assert set(flight.modes) >= {"AUTO", "GUIDED"}
+    assert len(flight.takeovers) == f.takeovers and len(flight.handbacks) == f.handbacks
+    times = flight.mode_times()
+    guided_share = times["GUIDED"] / (times["AUTO"] + times["GUIDED"])
+    assert guided_share == pytest.approx(f.guided_share, abs=0.05)
+    assert main(["plot", str(log), "-o", str(tmp_path / "a.png")]) == 0
+    out = capsys.readouterr().out.strip().splitlines()[-1]
+    assert f"AUTO {times['AUTO']:.0f} s, GUIDED {times['GUIDED']:.0f} s" in out
+    assert (tmp_path / "a.png").stat().st_size > 10_000

@@ -5,8 +5,10 @@ The track comes from the tlog's LOCAL_POSITION_NED (or GLOBAL_POSITION_INT, plac
 frame through a record that holds both a lat/lon and a local position), else from the positions
 stamped on every event record. The picture is the offline plot's: obstacles of ``--scenario``
 (or the circles and polygons the ``mission_start`` record carries: the service logs them up to
-20,000 polygon vertices), the track, the goals, every
-trap and its virtual target, and the heading panel. Exit 0 when written, 2 on bad input.
+20,000 polygon vertices), the track coloured by the autopilot's mode (its ``mode_change``
+records: AUTO, GUIDED, other), the goals, every trap and its virtual target, AUTO-assist's
+take-overs and hand-backs, and the heading panel; the line printed for an assist flight gives
+its time in AUTO and in GUIDED. Exit 0 when written, 2 on bad input.
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ from ..planner.obstacles import Obstacles
 from ..scenario import load_scenario
 from .plotting import Flight, plot_flight
 
-__all__ = ["register", "main", "load_flight", "track_from_tlog", "track_from_events"]
+__all__ = ["register", "main", "load_flight", "track_from_tlog", "track_from_events",
+           "modes_along"]
 
 _EVENTS_SUFFIX = ".events.jsonl"
 
@@ -67,8 +70,12 @@ def main(args: argparse.Namespace) -> int:
     out = args.out or args.log.with_name(_stem(args.log) + ".png")
     with open(out, "wb") as f:
         plot_flight(flight, f)
+    times = flight.mode_times() if flight.assist_from_s is not None else {}
+    assist = (f"; assisted: AUTO {times['AUTO']:.0f} s, GUIDED {times['GUIDED']:.0f} s, "
+              f"{len(flight.takeovers)} take-over(s), {len(flight.handbacks)} hand-back(s)"
+              if times else "")
     print(f"{out}: {flight.name}, {len(flight.track)} track points "
-          f"({flight.track_source}), {len(flight.traps)} traps")
+          f"({flight.track_source}), {len(flight.traps)} traps{assist}")
     return 0
 
 
@@ -117,9 +124,12 @@ def load_flight(events_path: Path | None, tlog_path: Path | None) -> Flight:
         if not len(track):
             raise ConfigError(str(events_path), "position_ned", "no positions to draw (and no "
                               "tlog beside it)")
-    start = next((r for r in records if r.get("type") == "mission_start"), {})
+    start = next((r for r in records if r.get("type") in ("mission_start", "assist_start")), {})
+    downloaded = next((r for r in records if r.get("type") == "mission_downloaded"), {})
     escapes = [r for r in records if r.get("type") == "escape"]
-    goals = np.asarray(start.get("goals") or np.zeros((0, 2)), dtype=float).reshape(-1, 2)
+    goals = np.asarray(start.get("goals") or downloaded.get("goals") or np.zeros((0, 2)),
+                       dtype=float).reshape(-1, 2)
+    assist = start.get("type") == "assist_start"
     return Flight(
         name=str(start.get("mission") or _stem(events_path or tlog_path)),  # type: ignore[arg-type]
         track=track, t=t, heading_deg=heading, track_source=source,
@@ -135,7 +145,30 @@ def load_flight(events_path: Path | None, tlog_path: Path | None) -> Flight:
                      if r.get("kind") == "trap_detected"),
         outcome=next((str(r.get("outcome")) for r in reversed(records)
                       if r.get("type") == "stop"), None),
+        modes=tuple(modes_along(t, records)),
+        takeovers=_positions(records, "assist_takeover"),
+        handbacks=_positions(records, "assist_handback"),
+        assist_from_s=float(start.get("time_boot_s") or 0.0) if assist else None,
     )
+
+
+def modes_along(t: np.ndarray, records: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The autopilot's mode at each time of ``t`` (s, autopilot clock), from the log's
+    ``mode_change`` records (the last one at or before it; before the first, that one's);
+    empty when the log has none."""
+    changes = sorted(((float(r.get("time_boot_s") or 0.0), str(r["to"])) for r in records
+                      if r.get("type") == "mode_change" and r.get("to")), key=lambda c: c[0])
+    if not changes:
+        return []
+    at = np.array([c[0] for c in changes])
+    idx = np.clip(np.searchsorted(at, np.asarray(t, dtype=float), side="right") - 1, 0,
+                  len(changes) - 1)
+    return [changes[i][1] for i in idx]
+
+
+def _positions(records: Sequence[Mapping[str, Any]], kind: str) -> np.ndarray:
+    return np.array([r["position_ned"] for r in records if r.get("type") == kind
+                     and _is_point(r.get("position_ned"))], dtype=float).reshape(-1, 2)
 
 
 def track_from_events(records: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray]:

@@ -7,13 +7,16 @@ ship and the vessel at that moment, labelled with the distance). Right: the head
 curve. The plot is east to the right and north up, the way a chart is read.
 
 :func:`plot_flight` draws a flown run (a :class:`Flight`, read from its logs) the same way:
-obstacles as their outlines (patches, so any map size draws), the track, the goals, each trap
-(crosses, limit cycles in another colour) and its virtual target, and the heading over time.
+obstacles as their outlines (patches, so any map size draws), the track coloured by the
+autopilot's mode (AUTO, GUIDED, any other: :func:`split_by_mode`), the goals, each trap
+(crosses, limit cycles in another colour) and its virtual target, AUTO-assist's take-overs and
+hand-backs, and the heading over time.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from typing import IO
 
 import numpy as np
@@ -25,7 +28,12 @@ from ..planner.obstacles import Obstacles
 from ..planner.traffic_run import TrafficRun
 from ..scenario import Scenario
 
-__all__ = ["plot_run", "Flight", "plot_flight"]
+__all__ = ["plot_run", "Flight", "plot_flight", "mode_class", "split_by_mode", "time_in_modes"]
+
+# How a flown track is drawn per autopilot mode: AUTO (the autopilot's own mission), GUIDED
+# (the service steering), anything else.
+_MODE_STYLE = {"AUTO": ("tab:green", "AUTO"), "GUIDED": ("tab:blue", "GUIDED"),
+               "other": ("0.55", "other modes")}
 
 
 def plot_run(result: RunResult, scenario: Scenario, config: PlannerConfig, out: IO) -> None:
@@ -166,6 +174,19 @@ class Flight:
     virtual_targets: np.ndarray
     causes: tuple[str, ...] = ()
     outcome: str | None = None
+    modes: tuple[str, ...] = ()  # the autopilot's mode at each track point (() unknown)
+    takeovers: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    handbacks: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    assist_from_s: float | None = None  # an assist flight: when it started (autopilot time)
+
+    def mode_times(self) -> dict[str, float]:
+        """Seconds in AUTO, GUIDED and other modes: of an assist flight from its start."""
+        if not self.modes:
+            return {}
+        keep = (np.ones(len(self.t), dtype=bool) if self.assist_from_s is None
+                else self.t >= self.assist_from_s)
+        return time_in_modes(self.t[keep], [m for m, k in zip(self.modes, keep, strict=True)
+                                            if k])
 
     def with_scenario(self, obstacles: Obstacles, start: np.ndarray, goals: np.ndarray,
                       name: str) -> Flight:
@@ -173,6 +194,38 @@ class Flight:
         return replace(self, obstacles=obstacles, name=self.name or name,
                        start=start if self.start is None else self.start,
                        goals=self.goals if len(self.goals) else goals)
+
+
+def mode_class(mode: str) -> str:
+    """AUTO, GUIDED or other: how a mode is drawn."""
+    return mode if mode in ("AUTO", "GUIDED") else "other"
+
+
+def split_by_mode(track: np.ndarray, modes: Sequence[str]) -> list[tuple[str, np.ndarray]]:
+    """The track cut where the mode's class (:func:`mode_class`) changes: (class, points)
+    per stretch, in order; each stretch ends on the next one's first point, so the drawn line
+    is unbroken. One stretch of "other" when ``modes`` is empty."""
+    track = np.asarray(track, dtype=float).reshape(-1, 2)
+    if not len(modes):
+        return [("other", track)] if len(track) else []
+    if len(modes) != len(track):
+        raise ValueError(f"{len(modes)} modes for {len(track)} track points")
+    cls = [mode_class(m) for m in modes]
+    cuts = [i for i in range(1, len(cls)) if cls[i] != cls[i - 1]]
+    out = []
+    for a, b in zip([0, *cuts], [*cuts, len(cls)], strict=True):
+        out.append((cls[a], track[a:min(b + 1, len(track))]))
+    return out
+
+
+def time_in_modes(t: np.ndarray, modes: Sequence[str]) -> dict[str, float]:
+    """Seconds in each mode class: every interval between track points counts for the mode
+    at its start."""
+    t = np.asarray(t, dtype=float).reshape(-1)
+    out = {"AUTO": 0.0, "GUIDED": 0.0, "other": 0.0}
+    for i in range(len(t) - 1):
+        out[mode_class(modes[i])] += float(t[i + 1] - t[i])
+    return out
 
 
 def plot_flight(flight: Flight, out: IO) -> None:
@@ -187,7 +240,10 @@ def plot_flight(flight: Flight, out: IO) -> None:
     try:
         _draw_flight_map(ax, flight)
         _draw_flight_heading(ax_h, flight)
-        fig.suptitle(f"{flight.name}: flown, {len(flight.traps)} traps"
+        times = flight.mode_times() if flight.assist_from_s is not None else {}
+        assist = (f", AUTO {times['AUTO']:.0f} s, GUIDED {times['GUIDED']:.0f} s, "
+                  f"{len(flight.takeovers)} take-overs" if times else "")
+        fig.suptitle(f"{flight.name}: flown, {len(flight.traps)} traps{assist}"
                      + (f", {flight.outcome}" if flight.outcome else ""))
         fig.tight_layout()
         fig.savefig(out, format="png", dpi=110)
@@ -208,8 +264,21 @@ def _draw_outlines(ax, obs: Obstacles) -> None:
 
 def _draw_flight_map(ax, flight: Flight) -> None:
     tr = flight.track
-    ax.plot(tr[:, 1], tr[:, 0], "-", color="tab:blue", lw=1.4,
-            label=f"track ({flight.track_source})")
+    if flight.modes:
+        labelled: set[str] = set()
+        for cls, pts in split_by_mode(tr, flight.modes):
+            colour, name = _MODE_STYLE[cls]
+            ax.plot(pts[:, 1], pts[:, 0], "-", color=colour, lw=1.6,
+                    label=None if cls in labelled else f"track in {name}")
+            labelled.add(cls)
+    else:
+        ax.plot(tr[:, 1], tr[:, 0], "-", color="tab:blue", lw=1.4,
+                label=f"track ({flight.track_source})")
+    for pts, marker, colour, label in ((flight.takeovers, "v", "tab:red", "assist take-over"),
+                                       (flight.handbacks, "P", "tab:green",
+                                        "assist hand-back")):
+        if len(pts):
+            ax.plot(pts[:, 1], pts[:, 0], marker, ms=9, color=colour, mec="k", label=label)
     if flight.start is not None:
         ax.plot(flight.start[1], flight.start[0], "o", ms=10, mfc="none", mec="k", mew=2,
                 label="start")

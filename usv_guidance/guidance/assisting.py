@@ -48,6 +48,7 @@ from .assist import (
     next_bend,
     track_from_items,
 )
+from .events import obstacle_shapes
 from .pacing import StepPacer
 from .readiness import arm_backoff, readiness
 from .setpoint import geofence
@@ -117,7 +118,7 @@ class _Assist:
         svc._start_time = svc.clock.now()
         await svc._feed(sv.AssistStarted())
         svc._record("assist_start", legs=len(self.track), obstacles=len(obstacles),
-                    margin_m=self.rules.margin_m)
+                    margin_m=self.rules.margin_m, obstacle_shapes=obstacle_shapes(obstacles))
         svc._say(f"usv-guidance: assisting AUTO, {len(obstacles)} obstacle(s)")
         while svc.supervisor.flying:
             if self.complete:

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Event", "EventLog", "RunPaths", "read_events", "run_stem", "new_run_paths",
-           "json_safe"]
+__all__ = ["obstacle_shapes", "Event", "EventLog", "RunPaths", "read_events", "run_stem",
+           "new_run_paths", "json_safe"]
 
 
 def json_safe(value: Any) -> Any:
@@ -99,6 +99,17 @@ class EventLog:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+_MAX_LOGGED_VERTICES = 20_000  # a bigger chart is named by its file, not copied into the log
+
+
+def obstacle_shapes(obs: Any) -> list[dict[str, Any]] | None:
+    """The obstacles as scenario entries (``{center, radius}``, ``{polygon}``) for the log."""
+    if sum(len(p) for p in obs.polygons) > _MAX_LOGGED_VERTICES:
+        return None
+    return ([{"center": c, "radius": r} for c, r in zip(obs.centers, obs.radii, strict=True)]
+            + [{"polygon": p} for p in obs.polygons])
 
 
 def read_events(path: str | Path) -> list[dict[str, Any]]:

@@ -68,7 +68,7 @@ from . import supervisor as sv
 from .assist import AssistRules
 from .assisting import assist_mission
 from .backends.base import Setpoint, VehicleBackend, bearing_deg
-from .events import Event, EventLog, json_safe
+from .events import Event, EventLog, json_safe, obstacle_shapes
 from .pacing import StepPacer
 from .readiness import arm_backoff, readiness
 from .setpoint import geofence, make_setpoint, pace, safe_carrot
@@ -733,7 +733,7 @@ class GuidanceService:
         self._record("mission_start", mission=mission.name, legs=len(mission.goals),
                      planner=self.planner_name, goals=mission.goals,
                      obstacles=len(self._obstacles),
-                     obstacle_shapes=_shapes(self._obstacles))
+                     obstacle_shapes=obstacle_shapes(self._obstacles))
         self._say(f"usv-guidance: mission {mission.name}, {len(mission.goals)} leg(s)")
         await self._ticks(planner, mission, pcfg)
 
@@ -982,14 +982,3 @@ def _offer(q: asyncio.Queue[Event | None], item: Event | None) -> None:
     if q.full():
         q.get_nowait()
     q.put_nowait(item)
-
-
-_MAX_LOGGED_VERTICES = 20_000  # a bigger chart is named by its file, not copied into the log
-
-
-def _shapes(obs: Any) -> list[dict[str, Any]] | None:
-    """The obstacles as scenario entries (``{center, radius}``, ``{polygon}``) for the log."""
-    if sum(len(p) for p in obs.polygons) > _MAX_LOGGED_VERTICES:
-        return None
-    return ([{"center": c, "radius": r} for c, r in zip(obs.centers, obs.radii, strict=True)]
-            + [{"polygon": p} for p in obs.polygons])
