@@ -61,10 +61,12 @@ def assist_main(args: argparse.Namespace) -> int:
                                     assist_obstacles=list(args.obstacles),
                                     on_record=print_record))
     a = report.assist
+    total, guided = a.get("duration_s", 0.0), a.get("guided_s", 0.0)
     print(f"mission assist: {report.outcome} ({report.reason}), "
           f"{a.get('takeovers', 0)} takeover(s), {a.get('handbacks', 0)} handback(s), "
-          f"{100 * a.get('guided_share', 0.0):.0f}% of {a.get('duration_s', 0.0):.0f} s in "
-          f"GUIDED; log {paths.events if paths else '-'}")
+          f"{total - guided:.0f} s in AUTO, {guided:.0f} s in GUIDED "
+          f"({100 * a.get('guided_share', 0.0):.0f}% of {total:.0f} s); "
+          f"log {paths.events if paths else '-'}")
     return 0 if report.reached else 1
 
 
