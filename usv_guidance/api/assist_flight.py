@@ -219,6 +219,10 @@ class _LinkExchange:
     def send(self, msg: mavlink.MAVLink_message) -> None:
         self.transport.send(self.codec.encode(msg))
 
+    def forget(self) -> None:
+        """Drop what was received and not yet matched (a transfer given up)."""
+        self._pending.clear()
+
     async def expect(self, match: Callable[[Any], bool], timeout_s: float) -> Any:
         try:
             async with asyncio.timeout(timeout_s):
@@ -264,17 +268,19 @@ async def fly_assist(mission: AssistMission, config: str | Path | Config | None 
 
         async def upload(transport: Transport, codec: MavlinkCodec) -> None:
             # Rover answers MAV_MISSION_NO_SPACE until its mission storage is up, a few
-            # seconds of sim time after boot: ask again until it takes the mission.
+            # seconds of sim time after boot (once, UNSUPPORTED, from a transfer cut short by
+            # that): start the upload again, afresh, until it takes the mission.
             link = _LinkExchange(transport, codec, target)
             for attempt in range(_UPLOAD_ATTEMPTS):
                 try:
                     await upload_items(link, mission_messages(mission, target, origin),
                                        timeout_s=3.0)
                     break
-                except CommandRejected as exc:
-                    if exc.result != "MAV_MISSION_NO_SPACE" or attempt == _UPLOAD_ATTEMPTS - 1:
+                except CommandRejected:
+                    if attempt == _UPLOAD_ATTEMPTS - 1:
                         raise
                     await asyncio.sleep(0.5)
+                    link.forget()
             uploaded.set()
 
         with ardupilot_sitl(sitl, instance=instance if instance is not None else
