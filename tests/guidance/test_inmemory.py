@@ -14,13 +14,14 @@ from usv_guidance.config import load_config
 from usv_guidance.guidance.events import Event
 from usv_guidance.guidance.service import GuidanceService, RunReport
 from usv_guidance.guidance.vehicle import RoverMode
+from usv_guidance.mavlink.codec import MavlinkCodec
 from usv_guidance.scenario import mission_from_scenario
 from usv_guidance.scenario.mission import Mission
 from usv_guidance.sim.server import build_autopilot
 from usv_guidance.testing.inmemory import Flight, InMemoryLink, fly_in_memory
 
 WALL_TIMEOUT_S = 60
-SET_MODE, ARM_DISARM, SET_INTERVAL = 176, 400, 511
+SET_MODE, ARM_DISARM, SET_INTERVAL, REQUEST_MESSAGE = 176, 400, 511, 512
 GLOBAL_POSITION_INT, LOCAL_POSITION_NED = 33, 32
 
 
@@ -31,10 +32,16 @@ def scenario(short_mission):
 
 
 def fly(scenario: Any, *, hooks: tuple[Callable[[InMemoryLink, GuidanceService], None], ...]
-        = (), max_sim_s: float = 200.0, **service: Any) -> Flight:
-    """run() as the commands do (set GUIDED, arm, fly the given mission), over memory."""
+        = (), max_sim_s: float = 200.0, lose: Callable[[Any], bool] | None = None,
+        **service: Any) -> Flight:
+    """run() as the commands do (set GUIDED, arm, fly the given mission), over memory;
+    ``lose``: which of the autopilot's messages the link loses."""
+
+    def prepare(link: InMemoryLink) -> None:
+        link.lose = lose
+
     return fly_in_memory(
-        scenario, lambda svc: svc.run(), hooks=hooks, max_sim_s=max_sim_s,
+        scenario, lambda svc: svc.run(), hooks=hooks, max_sim_s=max_sim_s, prepare=prepare,
         wall_timeout_s=WALL_TIMEOUT_S, service_kwargs={
             "mission": mission_from_scenario(scenario), "set_guided": True, "arm": True},
         **service)
@@ -67,6 +74,53 @@ def test_mission_complete_applies_the_end_action(scenario) -> None:
     # nothing streamed once the last leg was reached
     done = f.of_type("mission_complete")[0]["time_boot_s"]
     assert not [t for t in f.setpoint_times() if t > done + 0.1]
+
+
+def test_stop_is_the_last_record_when_a_heartbeat_lands_at_close(scenario) -> None:
+    """A heartbeat showing another mode reaches the receive loop right as the service says
+    goodbye (after the run's ``stop`` is written): it is not recorded after ``stop``."""
+    autopilot = MavlinkCodec(1, 1)
+    done = {"wrapped": False, "heard": False}
+
+    def heartbeat_at_goodbye(lk: InMemoryLink, svc: GuidanceService) -> None:
+        if done["wrapped"]:
+            return
+        send = lk.transport.send
+
+        def send_then_hear(data: bytes) -> None:
+            send(data)
+            if b"usv-guidance: reached" in data and not done["heard"]:  # the closing text
+                done["heard"] = True
+                lk.transport.deliver(autopilot.encode(autopilot.mav.heartbeat_encode(
+                    11, 3, 1, RoverMode.MANUAL, 4)))
+
+        lk.transport.send = send_then_hear  # type: ignore[method-assign]
+        done["wrapped"] = True
+
+    f = fly(scenario, hooks=(heartbeat_at_goodbye,))
+    assert f.report.outcome == "reached" and done["heard"]
+    assert f.records[-1]["type"] == "stop", [r["type"] for r in f.records[-3:]]
+
+
+# ---------------------------------------------------------------------- the EKF origin
+def test_the_ekf_origin_is_asked_for_again_when_its_answer_is_lost(scenario) -> None:
+    """No GLOBAL_POSITION_INT (nothing to learn the origin from) and the first two
+    GPS_GLOBAL_ORIGIN lost (the boot broadcast, the answer to the first request): the service
+    asks again while it waits, and flies."""
+    origins: list[float] = []
+
+    def lose(msg: Any) -> bool:
+        if msg.get_type() == "GPS_GLOBAL_ORIGIN":
+            origins.append(msg.time_usec / 1e6)
+            return len(origins) <= 2
+        return msg.get_type() == "GLOBAL_POSITION_INT"
+
+    f = fly(scenario, lose=lose)
+    assert len(origins) >= 3, origins
+    assert f.report.outcome == "reached", f.report.reason
+    asked = f.commands_after(0.0, REQUEST_MESSAGE)
+    assert len(asked) >= 2 and asked[1] - asked[0] >= 2.0, asked  # asked again, not hammered
+    assert f.of_type("waiting_origin")
 
 
 # ---------------------------------------------------------------------- pilot override

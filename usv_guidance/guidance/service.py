@@ -186,6 +186,8 @@ class RunReport:
                          escapes=self.escapes, events=list(self.events), records=self.records)
 
 
+# While the EKF origin is awaited, GPS_GLOBAL_ORIGIN is asked for again this often (s).
+_ORIGIN_ASK_S = 2.5
 _SUBSCRIBER_QUEUE = 10_000  # events kept for a slow events() consumer before the oldest go
 
 
@@ -425,6 +427,9 @@ class GuidanceService:
         try:
             async with asyncio.timeout(self.config.shutdown_timeout_s):
                 await self._end_flying()
+                # The receive loop runs on (the tracker, the counters) but records nothing more:
+                # ``stop`` is the run's last record even when a heartbeat lands after it.
+                self.backend.on_change = None
                 self._record("stop", outcome=self.report.outcome, reason=self.report.reason,
                              setpoints_sent=self.report.setpoints_sent,
                              counters=self.backend.counters())
@@ -702,8 +707,16 @@ class GuidanceService:
         if not readiness(self.backend.state).origin:
             self._record("waiting_origin", waiting_for=list(readiness(
                 self.backend.state).waiting_for()))
-        await self._wait_for(lambda s: readiness(s).origin, self._boot_timeout(),
-                             "the autopilot's EKF origin is unknown")
+        timeout = self._boot_timeout()
+        deadline = self.clock.now() + timeout if timeout > 0 else math.inf
+        # The one request of request_telemetry, or its answer, may be lost on a bad link: ask
+        # again in the same task (no command of ours waits for an ACK beside it).
+        while not readiness(self.backend.state).origin:
+            left = deadline - self.clock.now()
+            if left <= 0:
+                raise CommandRejected("wait", "TIMEOUT", "the autopilot's EKF origin is unknown")
+            if not await self._until(lambda s: readiness(s).origin, min(_ORIGIN_ASK_S, left)):
+                await self.backend.request_origin()
         origin = self.backend.state.origin
         assert origin is not None
         return origin

@@ -20,8 +20,9 @@ autopilot's time::
 
 Tests watch and steer the flight through :attr:`InMemoryLink.hooks` (called with the link after
 every tick, in sim time), :attr:`InMemoryLink.received` (every message the autopilot got from
-the service, with the sim time) and :meth:`InMemoryLink.gcs_command` (a COMMAND_LONG from a
-ground station, as a pilot or an operator would send).
+the service, with the sim time), :attr:`InMemoryLink.lose` (which of the autopilot's messages
+the link loses) and :meth:`InMemoryLink.gcs_command` (a COMMAND_LONG from a ground station,
+as a pilot or an operator would send).
 
 :func:`fly_in_memory` is the whole runner the tests share: the service built on such a link
 from the default config (with ``service:`` overrides), hooks given the service too, a sim-time
@@ -39,6 +40,7 @@ from typing import Any
 
 from ..config import load_config
 from ..errors import LinkError
+from ..guidance.backends.base import LinkOptions
 from ..guidance.backends.codec import CodecBackend
 from ..guidance.service import GuidanceService, RunReport
 from ..guidance.vehicle import AutopilotClock, Clock
@@ -115,6 +117,8 @@ class InMemoryLink:
         self.hooks: list[Callable[[InMemoryLink], None]] = []
         self.received: list[tuple[float, mavlink.MAVLink_message]] = []
         self.max_sim_s = max_sim_s
+        # A lossy link in one direction: autopilot messages for which this is true are lost.
+        self.lose: Callable[[mavlink.MAVLink_message], bool] | None = None
         self._stop = False
 
     @property
@@ -126,15 +130,8 @@ class InMemoryLink:
         """The service's codec backend (``pymavlink``) on this link, as the commands build it
         from the ``service:`` config (ids, command timeout and retries); the clock follows the
         autopilot unless given."""
-        return CodecBackend(
-            self.transport.endpoint,
-            clock=clock or AutopilotClock(),
-            autopilot=(config.autopilot_sysid, config.autopilot_compid),
-            source=(config.source_sysid, config.source_compid),
-            command_timeout_s=config.command_timeout_s,
-            command_retries=config.command_retries,
-            transport=self.transport,
-        )
+        return CodecBackend(self.transport.endpoint, clock=clock or AutopilotClock(),
+                            options=LinkOptions.from_service(config), transport=self.transport)
 
     def gcs_command(self, command: int, *params: float, on_service_link: bool = False) -> None:
         """A COMMAND_LONG from a ground station (sysid 255), applied at once: on its own link,
@@ -161,7 +158,10 @@ class InMemoryLink:
             while not self._stop and (end_us is None or ap.t_us < end_us):
                 self._apply_inbound()
                 ap.step()
-                self.transport.deliver(self._codec.encode_all(ap.outgoing(self.link_id)))
+                out = ap.outgoing(self.link_id)
+                if self.lose is not None:
+                    out = (m for m in out if not self.lose(m))
+                self.transport.deliver(self._codec.encode_all(out))
                 if self._gcs_link is not None:
                     for _ in ap.outgoing(self._gcs_link):  # nobody reads the GCS link
                         pass
