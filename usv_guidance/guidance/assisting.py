@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -34,11 +35,27 @@ import numpy as np
 from ..errors import CommandRejected, ConfigError
 from ..planner.apf import make_planner
 from ..planner.obstacles import Obstacles
+from ..planner.visibility import VisibilityGraph
+from ..scenario.mission import Mission
 from . import supervisor as sv
-from .assist import AssistRules, Blocked, Track, assess, clear_ahead, track_from_items
+from .assist import (
+    AssistRules,
+    Blocked,
+    Track,
+    assess,
+    clear_ahead,
+    detour,
+    next_bend,
+    track_from_items,
+)
+from .events import obstacle_shapes
+from .pacing import StepPacer
+from .readiness import arm_backoff, readiness
 from .setpoint import geofence
 from .vehicle import RoverMode, VehicleState
 
+# Obstacles already in the autopilot's frame, or missions (files) whose obstacles are moved there
+Extra = Obstacles | Sequence[Mission]
 # The service is typed Any here: this module is its friend (it drives the service's loops and
 # records), and importing it back would make a cycle.
 GuidanceService = Any
@@ -47,10 +64,11 @@ __all__ = ["assist_mission"]
 
 _COMPLETE_TEXT = "Mission Complete"
 _POLL_S = 0.2
+_CONFIRM_S = 3.0  # armed and AUTO shown by a heartbeat within this (service clock)
 
 
 class _Assist:
-    def __init__(self, svc: GuidanceService, rules: AssistRules, obstacles: Obstacles,
+    def __init__(self, svc: GuidanceService, rules: AssistRules, obstacles: Extra,
                  pcfg: Any) -> None:
         self.svc = svc
         self.rules = rules
@@ -62,6 +80,7 @@ class _Assist:
         self.takeovers = self.handbacks = 0
         self.guided_s = 0.0
         self.skipped: set[int] = set()
+        self._graph: VisibilityGraph | None = None  # the detours' graph, once per obstacle set
 
     # ------------------------------------------------------------------ watching the link
     def note(self, changed: frozenset[str], state: VehicleState) -> None:
@@ -89,21 +108,17 @@ class _Assist:
         svc, cfg = self.svc, self.svc.config
         await svc._link_up()
         fence = await svc._download_fence()
-        obstacles = self.extra.merged(fence.exclusions) if len(fence.exclusions) else self.extra
+        extra = await self._in_frame()
+        obstacles = extra.merged(fence.exclusions) if len(fence.exclusions) else extra
         svc._obstacles, svc._geofence = obstacles, geofence(fence, cfg)
         await self.download()
-        if arm and not svc.backend.state.armed:
-            await svc._arm(svc._deadline(svc._boot_timeout()))
-        if auto and svc.backend.state.mode != RoverMode.AUTO:
-            err = await svc._command_mode(RoverMode.AUTO, "assist")
-            if err is not None:
-                raise err
+        await self._armed_in_auto(arm, auto)
         await svc._wait_for(lambda s: s.armed and s.mode == RoverMode.AUTO, cfg.ready_timeout_s,
                             "the boat was not armed and in AUTO in time")
         svc._start_time = svc.clock.now()
         await svc._feed(sv.AssistStarted())
         svc._record("assist_start", legs=len(self.track), obstacles=len(obstacles),
-                    margin_m=self.rules.margin_m)
+                    margin_m=self.rules.margin_m, obstacle_shapes=obstacle_shapes(obstacles))
         svc._say(f"usv-guidance: assisting AUTO, {len(obstacles)} obstacle(s)")
         while svc.supervisor.flying:
             if self.complete:
@@ -119,6 +134,60 @@ class _Assist:
                 continue
             await self._next_change()
         svc.report.legs_reached = self._passed(svc.backend.state)
+
+    async def _in_frame(self) -> Obstacles:
+        """The extra obstacles in the autopilot's frame: a file's, with its ``origin``, moved
+        there through lat/lon. Rover's EKF origin is where GPS first fixed, not the file's
+        origin nor even home: on the real SITL the boat drifted 5 m during boot, and obstacles
+        taken as relative to the EKF origin were 5 m off (1.2 m of hull clearance left)."""
+        if isinstance(self.extra, Obstacles):
+            return self.extra
+        origin = await self.svc._origin()
+        out = Obstacles()
+        for m in self.extra:
+            out = out.merged(m.in_frame(origin).obstacles)
+        return out
+
+    async def _armed_in_auto(self, arm: bool, auto: bool) -> None:
+        """Arm (``arm``) and select AUTO (``auto``), both once the EKF has an absolute
+        position, until the heartbeat shows both. On the real SITL, Rover 4.7 acknowledged an
+        arm before its EKF used GPS and disarmed at once ("Throttle armed", "Throttle
+        disarmed"), and refused AUTO (FAILED) until the EKF had a position."""
+        svc = self.svc
+        deadline = svc._deadline(svc._boot_timeout())
+        while (arm or auto) and not (svc.backend.state.armed
+                                     and svc.backend.state.mode == RoverMode.AUTO):
+            await self._positioned(deadline)
+            if arm and not svc.backend.state.armed:
+                await svc._arm(deadline)
+            if auto and svc.backend.state.mode != RoverMode.AUTO:
+                await self._select_auto(deadline)
+            if await svc._until(lambda s: s.armed and s.mode == RoverMode.AUTO, _CONFIRM_S):
+                return
+            if svc.clock.now() >= deadline:
+                raise CommandRejected("assist", "NOT_READY", "not armed and in AUTO in time")
+            svc._record("mode_retry", to="AUTO", reason="not armed and in AUTO on the heartbeat")
+
+    async def _positioned(self, deadline: float) -> None:
+        svc = self.svc
+        left = 0.0 if math.isinf(deadline) else max(deadline - svc.clock.now(), 1e-3)
+        await svc._wait_for(lambda s: readiness(s).position and readiness(s).can_command_mode,
+                            left, "the autopilot's EKF has no absolute position")
+
+    async def _select_auto(self, deadline: float) -> None:
+        """AUTO, retried with the arming back-off while Rover refuses it."""
+        svc = self.svc
+        tries = 0
+        while True:
+            await self._positioned(deadline)
+            tries += 1
+            err = await svc._command_mode(RoverMode.AUTO, "assist")
+            if err is None:
+                return
+            if err.result in ("UNSUPPORTED", "DENIED") or svc.clock.now() >= deadline:
+                raise err
+            svc._record("mode_retry", to="AUTO", reason=str(err))
+            await svc._until(lambda s: False, arm_backoff(tries))
 
     def _blocked(self, s: VehicleState) -> Blocked | None:
         m = s.mission
@@ -148,7 +217,7 @@ class _Assist:
     async def steer(self, b: Blocked) -> None:
         if await self._take_over(b):
             assert b.rejoin is not None and b.handback is not None
-            await self._steer(b.rejoin, b.handback)
+            await self._steer(b.rejoin, b.handback, b.obstacle)
 
     async def _take_over(self, b: Blocked) -> bool:
         """The take-over's records and GUIDED; False when it could not be made."""
@@ -177,27 +246,31 @@ class _Assist:
             return False
         return True
 
-    async def _steer(self, goal: np.ndarray, handback: int) -> None:
-        """The planner toward ``goal`` until AUTO can resume at ``handback``."""
+    async def _steer(self, goal: np.ndarray, handback: int, obstacle: int) -> None:
+        """The planner toward ``goal`` until AUTO can resume at ``handback``: as soon as the
+        boat is past the ``obstacle`` it took over for (and any met since) and the stretch
+        AUTO would drive is clear (:func:`.assist.clear_ahead`), not only at the goal."""
         svc = self.svc
+        blocking = {obstacle}
         started = svc.clock.now()
+        tol = max(float(self.pcfg.goal_tolerance_m), 2.0)
+        need = self.rules.margin_m + self.rules.clear_extra_m
+        bends = await self._detour(svc.backend.state.position_ned, goal)
+        bend = 0
         try:
-            planner = make_planner(svc.planner_name, self.pcfg, svc._obstacles, goal,
+            planner = make_planner(svc.planner_name, self.pcfg, svc._obstacles, bends[0],
                                    seed=svc.seed)
         except ValueError as exc:
             raise ConfigError("<service>", "planner", str(exc)) from None
-        step_m = float(self.pcfg.step_m)
-        tol = max(float(self.pcfg.goal_tolerance_m), 2.0)
-        last_pos: np.ndarray | None = None
-        last_tick = -math.inf
-        travelled = 0.0
+        pacer = StepPacer(float(self.pcfg.step_m))
         while svc.supervisor.phase in (sv.Phase.FLYING, sv.Phase.STALE, sv.Phase.STALE_HELD):
             await self._next_change()
             s = svc.backend.state
             if s.position_ned is None or not svc.streaming:
                 continue
             pos = s.position_ned
-            if clear_ahead(self.track, pos, handback, s.speed_m_s, svc._obstacles, self.rules):
+            if clear_ahead(self.track, pos, handback, s.speed_m_s, svc._obstacles, self.rules,
+                           tuple(blocking)):
                 await self.hand_back(handback, started)
                 return
             if float(np.hypot(*(goal - pos))) <= tol:  # at the rejoin point, still blocked
@@ -206,22 +279,32 @@ class _Assist:
                     await self.hand_back(handback, started)
                     return
                 goal, handback = nb.rejoin, nb.handback
-                planner.set_goal(goal)
-            if last_pos is not None:
-                travelled += float(np.hypot(*(pos - last_pos)))
-            last_pos = pos
-            now = svc.clock.now()
-            if travelled < step_m and now - last_tick < step_m / (0.5 * svc._speed_cmd):
-                continue
-            travelled, last_tick = 0.0, now
-            step = planner.step(pos, heading=s.heading_deg, speed=s.speed_m_s,
-                                t=s.time_boot_s, step_m=step_m)
-            for ev in step.events:
-                svc._escape_event(ev, s, handback)
-            svc._set_target(svc._make_setpoint(pos, step, goal, s.heading_deg, self.pcfg))
-            if svc._target is not None and svc.streaming:
-                svc._pace(pos)
+                blocking.add(nb.obstacle)
+                bends, bend = await self._detour(pos, goal), 0
+                planner.set_goal(bends[0])
+                pacer.now()
+            nxt = next_bend(bends, bend, pos, svc._obstacles, need, tol)
+            if nxt != bend:
+                bend = nxt
+                planner.set_goal(bends[bend])
+                pacer.now()  # steer for the new bend at once
+            if pacer.due(pos, svc.clock.now(), svc._speed_cmd):
+                await svc.plan_step(planner, s, bends[bend], handback, self.pcfg)
         self.guided_s += svc.clock.now() - started
+
+    async def _detour(self, pos: np.ndarray | None, goal: np.ndarray) -> np.ndarray:
+        """:func:`.assist.detour` from ``pos`` to ``goal``; on a chart off the loop (a search
+        there takes tens of ms)."""
+        if pos is None:
+            return np.asarray(goal, dtype=float).reshape(1, 2)
+        obstacles = self.svc._obstacles
+        if self._graph is None or self._graph.obstacles is not obstacles:
+            # a little over the hand-back's clearance, so the bends pass the hand-back test
+            self._graph = VisibilityGraph(
+                obstacles, self.rules.margin_m + self.rules.clear_extra_m + 1.0, sides=16)
+        if obstacles.indexed:
+            return await asyncio.to_thread(detour, self._graph, pos, goal)
+        return detour(self._graph, pos, goal)
 
     async def hand_back(self, seq: int, started: float) -> None:
         svc = self.svc
@@ -254,7 +337,7 @@ class _Assist:
                 "skipped": sorted(self.skipped)}
 
 
-async def assist_mission(svc: GuidanceService, *, rules: AssistRules, obstacles: Obstacles,
+async def assist_mission(svc: GuidanceService, *, rules: AssistRules, obstacles: Extra,
                          arm: bool, auto: bool, planner_config: Any) -> None:
     """Assist the autopilot's current mission to its end (see the module docstring); the
     figures go to ``svc.report.assist``."""
