@@ -18,7 +18,7 @@ from usv_guidance.scenario import load_mission, load_scenario
 from usv_guidance.scenario.charts import chart_land
 
 LAT0, LON0 = 60.2, 21.5
-CHARTS = Path(__file__).resolve().parents[1] / "data" / "charts"
+CHARTS = Path(__file__).resolve().parents[2] / "usv_guidance" / "data" / "charts"  # shipped
 
 
 def _ring(n0: float, e0: float, half: float) -> list[list[float]]:

@@ -45,7 +45,7 @@ __all__ = ["AssistMission", "AssistResult", "MISSIONS", "fly_assist", "mission_m
            "extra_distance", "upload_to_core"]
 
 _GLOBAL_REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
-_CHARTS = Path(__file__).resolve().parents[2] / "tests" / "data" / "charts"
+_CHARTS = Path(__file__).resolve().parents[1] / "data" / "charts"
 _GCS = (255, 190)
 _UPLOAD_ATTEMPTS = 120  # 0.5 s wall apart: a minute for a booting Rover to take a mission
 
@@ -108,7 +108,7 @@ MISSIONS = (
                    {"center": [105, 71], "radius": 8}), speed=2.5),
     AssistMission("rtl_home", ((60, 0), (60, 60), (120, 60)),
                   ({"center": [60, 30], "radius": 7},), rtl=True),
-    # Round an islet of the Turku archipelago chart (GSHHG coastline, tests/data/charts).
+    # Round an islet of the Turku archipelago chart (GSHHG coastline, usv_guidance/data/charts).
     AssistMission("chart_islet", ((-1100, 1190), (-1100, 1260), (-1320, 1225)),
                   start=(-1320, 1190),
                   scenario_extra={"origin": {"lat": 60.2, "lon": 21.5},
