@@ -37,6 +37,7 @@ TRUTH_INTERVAL_US = 50_000
 _SIMSTATE = mavlink.MAVLINK_MSG_ID_SIMSTATE
 _SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
 _SET_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+_REASK_S = 5.0  # wall seconds between repeats of the SIMSTATE interval request
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 # Our own ids on the truth link: not the service's, so ArduPilot routes no reply of its to us.
 TRUTH_SOURCE = (1, 192)
@@ -137,9 +138,18 @@ async def follow_simstate(url: str, truth: SimstateTruth, *,
     try:
         if before is not None:
             await before(transport, codec)
-        transport.send(interval_requests(codec, autopilot))
+        request = interval_requests(codec, autopilot)
+        transport.send(request)
+        asked = time.monotonic()
         while True:
-            for msg in codec.receive_data(await transport.recv()):
+            data = await transport.recv()
+            if time.monotonic() - asked > _REASK_S:
+                # Asked again now and then: a request taken while Rover is still booting can
+                # be undone when its stream rates are set up (one real run got SIMSTATE at
+                # 1 Hz for the whole flight).
+                transport.send(request)
+                asked = time.monotonic()
+            for msg in codec.receive_data(data):
                 if (msg.get_type() == "COMMAND_ACK" and msg.command == _SET_INTERVAL
                         and msg.result != mavlink.MAV_RESULT_ACCEPTED):
                     raise TruthLinkError(f"truth link {url}: SET_MESSAGE_INTERVAL refused "
