@@ -15,6 +15,7 @@ from typing import Any
 Msg = Any
 EKF_POS_HORIZ_ABS, EKF_CONST_POS_MODE = 0x10, 0x80
 HOLD, GUIDED = 4, 15
+ARMED = 0x80  # MAV_MODE_FLAG_SAFETY_ARMED
 POS_ONLY = 0x0DFC  # SET_POSITION_TARGET type_mask: position only (wiki value)
 
 
@@ -111,13 +112,21 @@ class Wire:
                          and not m.flags & EKF_CONST_POS_MODE, sim_s=sim_s)
 
     def ready_to_fly(self, sim_s: float = 120.0) -> None:
-        """Position ready, GUIDED and armed (retrying the arm while checks still fail)."""
+        """Position ready, GUIDED and armed (retrying the arm while checks still fail, and
+        while an accepted arm does not hold: under load real Rover has answered "Throttle
+        armed" and then disarmed at once, leaving a test's boat adrift)."""
         self.position_ready(sim_s)
         assert self.set_mode(GUIDED) == 0
         t_end = self.sim_s + 30
-        while self.arm() != 0:
+        while not (self.arm() == 0 and self.stays_armed()):
             assert self.sim_s < t_end, f"still not armable: {self.texts(0)[-3:]}"
             self.run(1.0)
+
+    def stays_armed(self, sim_s: float = 1.5) -> bool:
+        """Whether the autopilot's heartbeats over the next ``sim_s`` all say armed."""
+        beats = [m for m in self.run(sim_s) if m.get_type() == "HEARTBEAT"
+                 and m.get_srcComponent() == 1]
+        return bool(beats) and all(m.base_mode & ARMED for m in beats)
 
     def local(self) -> Msg:
         return self.wait("LOCAL_POSITION_NED")
