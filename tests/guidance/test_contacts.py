@@ -7,6 +7,7 @@ where a flag the simulator never sets (COG, a name) is the point.
 from __future__ import annotations
 
 import asyncio
+import math
 from types import SimpleNamespace
 from typing import Any
 
@@ -219,3 +220,57 @@ def test_ais_off_asks_for_nothing() -> None:
     backend = _Sent(False)
     assert asyncio.run(Traffic(ColregsConfig(ais_rate_hz=0.0)).request(backend, 10.0)) is None
     assert backend.commands == [] and backend.sent == []
+
+
+# ---------------------------------------------------------------------- unconfirmed motion
+def test_a_contact_heard_once_is_kept_clear_of_as_reported_and_at_rest() -> None:
+    table = ContactTable(max_age_s=60.0)
+    table.update(ais(200, 0, heading=0.0, speed=6.0), 0.0, ORIGIN)
+    table.update(ais(200, 0, heading=0.0, speed=6.0, tslc=1), 1.0, ORIGIN)  # the same report
+    assert table.unconfirmed(123456789)
+    moving, rest = table.vessels()
+    assert (moving.name, moving.speed_m_s) == ("123456789", pytest.approx(6.0, abs=0.06))
+    assert (rest.name, rest.speed_m_s, rest.mmsi) == ("123456789 (if at rest)", 0.0, 123456789)
+    assert np.allclose(rest.position_at(30.0), [200.0, 0.0], atol=0.5)
+    table.update(ais(200, 0, heading=0.0, speed=6.0), 10.0, ORIGIN)  # the next: it did not move
+    assert not table.unconfirmed(123456789)
+    assert [(v.name, v.speed_m_s) for v in table.vessels()] == [("123456789", 0.0)]
+    table.update(ais(200, 0, heading=0.0, speed=6.0), 20.0, ORIGIN)
+    assert len(table.vessels()) == 1  # checked once is enough
+    at_rest = ContactTable(max_age_s=60.0)
+    at_rest.update(ais(200, 0, heading=0.0, speed=0.0), 0.0, ORIGIN)
+    assert not at_rest.unconfirmed(123456789) and len(at_rest.vessels()) == 1
+
+
+def _fly_past_a_vessel_at_rest(at: tuple[float, float], speed: float) -> float:
+    """Own ship at 2 m/s from [0, 0] toward [600, 0] while a vessel lying at ``at`` reports
+    ``speed`` m/s northward, a new position report every 10 s (ArduPilot's SIM_AIS: every
+    vessel it simulates stays put); the closest own ship comes to it, m."""
+    traffic = Traffic(ColregsConfig())
+    p = planner(traffic)
+    rock = np.asarray(at, dtype=float)
+    q, heading, closest, dt = np.zeros(2), 0.0, math.inf, 0.5
+    for k in range(240):
+        t = k * dt
+        traffic.hear(ais(*rock, heading=0.0, speed=speed, tslc=int(t % 10.0)), state(t))
+        step = p.step(q, heading=heading, speed=2.0, t=t)
+        q = q + 2.0 * dt * step.direction
+        heading = float(np.degrees(np.arctan2(step.direction[1], step.direction[0])) % 360.0)
+        closest = min(closest, float(np.hypot(*(q - rock))))
+    return closest
+
+
+@pytest.mark.parametrize("speed", [3.0, 9.0])
+def test_a_vessel_first_heard_ahead_running_away_is_not_steered_at_until_it_is_found_at_rest(
+        speed: float) -> None:
+    """It says it runs ahead faster than we go; until its next report shows it lying still it
+    is also kept clear of as at rest (without that, 10 s of 2 m/s straight at it: 39 m)."""
+    assert _fly_past_a_vessel_at_rest((60.0, 0.0), speed) >= 0.95 * ColregsConfig().min_cpa_m
+
+
+@pytest.mark.parametrize("at", [(30.0, 0.0), (30.0, 10.0), (25.0, -15.0)])
+def test_a_vessel_first_heard_inside_min_cpa_is_moved_away_from(at: tuple[float, float]
+                                                                ) -> None:
+    """SIM_AIS spawns vessels anywhere around the boat, some nearer than min_cpa_m: the range
+    to one must not close (without the rule: 8 m from one heard 30 m dead ahead)."""
+    assert _fly_past_a_vessel_at_rest(at, 6.0) >= math.hypot(*at) - 1.5

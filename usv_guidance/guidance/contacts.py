@@ -18,6 +18,14 @@ between two reports at least ``check_s`` apart moved less than a quarter of what
 is taken to be at rest (ArduPilot's simulated vessels report 3-9 m/s and never move; predicted
 at their word, one steaming away would be run into where it lies).
 
+Until then its motion is unconfirmed: a contact with a reported speed but no second report
+``check_s`` or more after its first is uncertain, and it is kept clear of both as reported and as
+at rest where it was last reported. :meth:`ContactTable.vessels` gives it twice: the vessel at
+its word, and an at-rest hypothesis named ``"<name> (if at rest)"``
+(:data:`AT_REST_SUFFIX`). A vessel first heard close ahead reporting a speed away from us is
+otherwise steered at for a whole reporting interval (10 s for ArduPilot's) before it is found
+not to move.
+
 A contact not heard from for ``max_age_s`` is dropped (:meth:`ContactTable.prune`).
 :meth:`ContactTable.vessels` gives every contact as a constant-velocity
 :class:`~usv_guidance.planner.traffic.Vessel` on the caller's time base (the time passed to
@@ -36,11 +44,12 @@ from ..geo import latlon_to_ned
 from ..mavlink.codec import mavlink
 from ..planner.traffic import Vessel, course_vector
 
-__all__ = ["AIS_VESSEL", "Contact", "ContactTable", "contact_from_ais"]
+__all__ = ["AIS_VESSEL", "AT_REST_SUFFIX", "Contact", "ContactTable", "contact_from_ais"]
 
 AIS_VESSEL = "AIS_VESSEL"
 DEFAULT_LENGTH_M = 20.0
 _BORNE_OUT = 0.25  # share of the reported run a vessel must make to be believed to move
+AT_REST_SUFFIX = " (if at rest)"  # the name of an unconfirmed contact's at-rest hypothesis
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,6 +111,7 @@ class ContactTable:
         self.contacts: dict[int, Contact] = {}
         self.messages = 0
         self._fix: dict[int, tuple[float, np.ndarray, bool]] = {}  # last checked (t, pos, still)
+        self._checked: set[int] = set()  # the contacts whose motion has been checked once
 
     def __len__(self) -> int:
         return len(self.contacts)
@@ -132,6 +142,7 @@ class ContactTable:
         moved = float(np.hypot(*(c.position - p0)))
         still = c.speed_m_s > 0.0 and moved < _BORNE_OUT * c.speed_m_s * (c.t - t0)
         self._fix[c.mmsi] = (c.t, c.position, still)
+        self._checked.add(c.mmsi)
         return still
 
     def prune(self, now: float) -> list[Contact]:
@@ -140,8 +151,22 @@ class ContactTable:
         for c in old:
             del self.contacts[c.mmsi]
             self._fix.pop(c.mmsi, None)
+            self._checked.discard(c.mmsi)
         return old
 
+    def unconfirmed(self, mmsi: int) -> bool:
+        """Whether the contact reports a speed its reports have not yet borne out or belied:
+        no second report ``check_s`` or more after its first (module docstring)."""
+        c = self.contacts.get(mmsi)
+        return c is not None and c.speed_m_s > 0.0 and mmsi not in self._checked
+
     def vessels(self) -> tuple[Vessel, ...]:
-        """Every contact as a :class:`Vessel` (see :meth:`Contact.vessel`)."""
-        return tuple(c.vessel() for c in self.contacts.values())
+        """Every contact as a :class:`Vessel` (see :meth:`Contact.vessel`), an unconfirmed
+        one also at rest where it was reported (``name + AT_REST_SUFFIX``)."""
+        out: list[Vessel] = []
+        for c in self.contacts.values():
+            out.append(c.vessel())
+            if self.unconfirmed(c.mmsi):
+                out.append(Vessel(c.name + AT_REST_SUFFIX, c.position.copy(), c.course_deg,
+                                  0.0, c.length_m, mmsi=c.mmsi))
+        return tuple(out)
