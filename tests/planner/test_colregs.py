@@ -94,3 +94,13 @@ def test_classify_risk_and_none() -> None:
     stand = classify("d", OWN, own_v, (0.0, -60.0), (0.0, 3.0), CFG)  # close, TCPA 20 s
     assert (stand.situation, stand.action) == ("crossing_stand_on", "alter_starboard")
     assert stand.to_dict()["vessel"] == "d"
+
+
+def test_a_vessel_at_rest_ahead_is_kept_clear_of_not_stood_on_for() -> None:
+    """No velocity, no course: not north (the bearing of a zero vector), which heading east
+    made it a crossing vessel on the port bow to hold course and speed for."""
+    for course in (0.0, 90.0, 200.0):
+        ahead = 80.0 * course_vector(course)
+        enc = classify("rock", OWN, 2.0 * course_vector(course), ahead, (0.0, 0.0), CFG,
+                       own_course_deg=course)
+        assert (enc.situation, enc.role, enc.action) == ("overtaking", "give_way", "keep_clear")

@@ -201,14 +201,19 @@ def classify(name: str, own_position: Any, own_velocity: Any, other_position: An
     """The decision about one vessel from both positions and velocities ([n, e] m, m/s).
 
     ``own_course_deg`` overrides the course of own velocity (a vessel at rest still has a
-    heading). The other vessel's course is that of its velocity. Without risk of collision
+    heading). The other vessel's course is that of its velocity; a vessel at rest (zero
+    velocity: not making way, or an AIS contact whose reports show it does not move) has none
+    and is taken to lie on own course, so that one ahead is come up with from astern (rule 13,
+    ``overtaking``, ``keep_clear`` on either side): it can neither give way nor be stood on for
+    (the bearing of a zero vector, north, would make it a crossing vessel to stand on for when
+    own ship heads east). Without risk of collision
     (CPA at least ``min_cpa_m``, or TCPA negative or beyond ``horizon_s``) the role and action
     are ``none``.
     """
     own_v = np.asarray(own_velocity, dtype=float)
     oth_v = np.asarray(other_velocity, dtype=float)
     own_course = float(bearing_deg(own_v)) if own_course_deg is None else float(own_course_deg)
-    other_course = float(bearing_deg(oth_v))
+    other_course = float(bearing_deg(oth_v)) if oth_v.any() else own_course
     cpa, tcpa = cpa_tcpa(own_position, own_v, np.asarray(other_position, dtype=float)[None],
                          oth_v[None])
     c, tc = float(cpa[0]), float(tcpa[0])
