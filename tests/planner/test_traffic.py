@@ -174,3 +174,27 @@ def test_traffic_core_imports_no_io() -> None:
         "traffic", "colregs", "traffic_planner", "traffic_run")]
     assert loaded_with(core, ("asyncio", "socket", "pymavlink", "yaml", "matplotlib",
                               "usv_guidance.bench", "usv_guidance.sim")) == []
+
+
+@pytest.mark.parametrize(("at", "speed", "course"), [
+    ((25.0, 8.0), 0.0, 0.0),     # at rest, just to starboard of the bow
+    ((20.0, -20.0), 2.0, 90.0),  # crossing from port: own ship the stand-on vessel
+    ((30.0, 30.0), 2.0, 270.0),  # crossing from starboard: own ship gives way
+    ((30.0, 20.0), 1.5, 180.0),  # meeting, fine on the starboard bow
+])
+def test_a_vessel_already_inside_min_cpa_is_moved_away_from(at, speed, course) -> None:
+    """Found nearer than min_cpa_m, every candidate falls short of it alike; the range must
+    open until it is past (without the rule: the last two close from 42 m to 32 m and from
+    36 m to 18 m)."""
+    vessel = Vessel("near", np.array(at), course, speed)
+    p = ColregsPlanner(make_planner("improved", CFG, Obstacles(), GOAL), [vessel])
+    q, heading, dt = np.zeros(2), 0.0, 0.5
+    rng0 = float(np.hypot(*(np.array(at) - q)))
+    closest = rng0
+    for k in range(60):
+        t = k * dt
+        step = p.step(q, heading=heading, speed=2.0, t=t)
+        q = q + 2.0 * dt * step.direction
+        heading = float(np.degrees(np.arctan2(step.direction[1], step.direction[0])) % 360.0)
+        closest = min(closest, float(np.hypot(*(q - vessel.position_at(t + dt)))))
+    assert closest >= rng0 - 1.5

@@ -13,7 +13,10 @@ falling back to the base planner's own direction when nothing else is free.
   (a starboard alteration), the other vessel passed port to port (rule 14) or astern (rule 15);
   a stand-on vessel holds course (rule 17(a)(i)) until the rule lets it act. Among the allowed
   and free candidates it takes the one nearest the desired direction whose predicted passing
-  distance to every vessel is at least ``cpa_margin * min_cpa_m``.
+  distance to every vessel is at least ``cpa_margin * min_cpa_m``. A vessel already nearer
+  than ``min_cpa_m`` (first heard there, or nearer than predicted) is moved away from whatever
+  the encounter, and even without one or while standing on: a candidate on which the range to
+  it closes costs more than anything else (rule 8(d), 17(b)).
 * :class:`PointRepulsionPlanner` is the plain baseline: each vessel's present position is a
   repulsive point added to the desired direction, no prediction and no rules.
 
@@ -49,7 +52,8 @@ __all__ = ["EncounterEvent", "ColregsPlanner", "PointRepulsionPlanner"]
 _TOUCH_M = 1e-6  # as the base planner: a segment this close to an obstacle touches it
 _SIDE_PENALTY = 1000.0  # passing on the wrong side costs more than any alteration,
 _TURN_PENALTY = 3000.0  # a forbidden alteration more,
-_CPA_PENALTY = 10000.0  # and passing nearer than min_cpa_m more than anything
+_CPA_PENALTY = 10000.0  # passing nearer than min_cpa_m more,
+_CLOSE_PENALTY = 30000.0  # and closing on a vessel already that near more than anything
 
 
 @dataclass(frozen=True)
@@ -226,7 +230,8 @@ class ColregsPlanner(_TrafficPlanner):
         events = self._update(q, heading, desired, speed, pos, vel, t)
         acting = [(i, a) for i, v in enumerate(self.vessels)
                   if (a := self._active.get(v.name)) is not None and a.action != "hold"]
-        if acting:
+        inside = bool((np.linalg.norm(pos - q, axis=1) < self.colregs.min_cpa_m).any())
+        if acting or inside:  # a vessel already inside min_cpa_m is moved away from, always
             return self._choose(q, heading, desired, speed, t, step, acting), events
         if any(a.action == "hold" for a in self._active.values()):
             # Rule 17(a)(i): keep course (and speed: the caller's) while free to.
@@ -335,6 +340,18 @@ class ColregsPlanner(_TrafficPlanner):
         # is wide enough.
         short = np.maximum(cfg.min_cpa_m - dist.min(axis=(1, 2)), 0.0) / cfg.min_cpa_m
         cost += _CPA_PENALTY * ((short > 0.0) + short)
+        # A vessel already nearer than min_cpa_m (first heard there, or come nearer than
+        # predicted): every candidate shares that shortfall now, so it cannot rank them; the
+        # range must open instead (rule 8(d)), the faster the better, and closing it costs more
+        # than anything else.
+        r0 = vpos[0] - q  # (V, 2) each vessel now, relative to own
+        rng0 = np.maximum(np.linalg.norm(r0, axis=-1), 1e-6)
+        near = rng0 < cfg.min_cpa_m
+        if near.any():
+            rate = ((r0[None] * (vvel[0][None] - speed * dirs[:, None, :])).sum(-1)
+                    / rng0)  # (C, V) range rate, m/s
+            rate = rate[:, near]
+            cost += _CLOSE_PENALTY * ((rate < 0.0).sum(-1) - rate.sum(-1) / max(speed, 1e-9))
         at = dist.argmin(axis=1)  # (C, V) the sample of closest approach
         for i, a in acting:
             r = rel[np.arange(len(dirs)), at[:, i], i]  # (C, 2) vessel relative to own
