@@ -39,6 +39,11 @@ EXACT_WITHIN_M = 1000.0
 _CHUNK = 128  # query points per pass on large maps: (N, Q) temporaries stay a few MB
 
 
+def _cell_key(i: np.ndarray | int, j: np.ndarray | int) -> np.ndarray | int:
+    """One int64 per grid cell (row i, column j), sorted row by row; |i|, |j| < 2**31."""
+    return (np.asarray(i, dtype=np.int64) << 32) + (np.asarray(j, dtype=np.int64) + 2**31)
+
+
 def _pack(polys: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
     """Polygon edges packed (Q, Mmax, 2) from a to b, padded with zero-length edges at the
     first vertex, and each polygon's bounding circle (centroid of the vertices, radius)."""
@@ -58,7 +63,10 @@ def _pack(polys: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
     b[:] = a
     a[pid, loc] = flat
     b[pid, loc] = flat[nxt]
-    ref = np.array([p.mean(axis=0) for p in polys])  # numpy's mean: the same bits as before
+    if q < INDEX_MIN_POLYGONS:  # numpy's mean: the same bits every small map was made with
+        ref = np.array([p.mean(axis=0) for p in polys])
+    else:  # a chart: one pass over every vertex
+        ref = np.add.reduceat(flat, start, axis=0) / m[:, None]
     size = np.maximum.reduceat(np.linalg.norm(flat - ref[pid], axis=1), start)
     return a, b, ref, size
 
@@ -222,18 +230,22 @@ class Obstacles:
         cost does not grow with the map."""
         grid = self._grid()
         cell = grid["cell"]
-        lo = np.floor((q - reach - grid["origin"]) / cell).astype(int)
-        hi = np.floor((q + reach - grid["origin"]) / cell).astype(int)
-        cells = grid["cells"]
-        found = [cells[k] for i in range(lo[0], hi[0] + 1) for j in range(lo[1], hi[1] + 1)
-                 if (k := (i, j)) in cells]
+        lo = np.floor((q - reach - grid["origin"]) / cell).astype(np.int64)
+        hi = np.floor((q + reach - grid["origin"]) / cell).astype(np.int64)
+        keys, starts, members = grid["keys"], grid["starts"], grid["members"]
+        rows = np.arange(lo[0], hi[0] + 1)  # a row of cells is one run of the sorted keys
+        a = np.searchsorted(keys, _cell_key(rows, lo[1]), side="left")
+        b = np.searchsorted(keys, _cell_key(rows, hi[1]), side="right")
+        found = [members[starts[x]:starts[y]] for x, y in zip(a, b, strict=True) if y > x]
         if not found:
             return np.zeros(0, dtype=int)
-        return found[0] if len(found) == 1 else np.unique(np.concatenate(found))
+        return np.unique(np.concatenate(found))
 
     def _grid(self) -> dict:
         """Polygon indices per grid cell (built on first use): cells about twice the median
-        polygon, so a lookup within rho0 reads a handful of cells."""
+        polygon, so a lookup within rho0 reads a handful of cells. Stored as the occupied
+        cells' sorted keys, where each cell's members start, and the members in cell order
+        (built with numpy, no loop over polygons)."""
         grid = self.__dict__.get("_grid_cache")
         if grid is not None:
             return grid
@@ -241,15 +253,17 @@ class Obstacles:
         hi = self._pref + self._psize[:, None]
         origin = lo.min(axis=0) if len(lo) else np.zeros(2)
         cell = max(2.0 * float(np.median(self._psize)) if len(lo) else 1.0, 1.0)
-        i0 = np.floor((lo - origin) / cell).astype(int)
-        i1 = np.floor((hi - origin) / cell).astype(int)
-        lists: dict[tuple[int, int], list[int]] = {}
-        for k in range(len(lo)):  # build-time only
-            for i in range(i0[k, 0], i1[k, 0] + 1):
-                for j in range(i0[k, 1], i1[k, 1] + 1):
-                    lists.setdefault((i, j), []).append(k)
-        grid = {"origin": origin, "cell": cell,
-                "cells": {c: np.array(v, dtype=int) for c, v in lists.items()}}
+        i0 = np.floor((lo - origin) / cell).astype(np.int64)
+        span = np.floor((hi - origin) / cell).astype(np.int64) - i0 + 1  # cells per axis
+        count = span[:, 0] * span[:, 1]
+        poly = np.repeat(np.arange(len(lo)), count)
+        # Each (polygon, cell) pair: its rank k among the polygon's cells -> (row, column).
+        k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        key = _cell_key(i0[poly, 0] + k // span[poly, 1], i0[poly, 1] + k % span[poly, 1])
+        order = np.argsort(key, kind="stable")
+        keys, starts = np.unique(key[order], return_index=True)
+        grid = {"origin": origin, "cell": cell, "keys": keys,
+                "starts": np.append(starts, len(order)), "members": poly[order]}
         object.__setattr__(self, "_grid_cache", grid)
         return grid
 

@@ -25,18 +25,36 @@ _MIN_AREA_M2 = 1e-6  # slivers a cut can leave along an edge
 
 def pieces(polygons: Iterable[Polygon], max_vertices: int = MAX_PIECE_VERTICES
            ) -> list[np.ndarray]:
-    """Simple, hole-free (V, 2) vertex arrays (not closed) that together cover ``polygons``."""
-    out: list[np.ndarray] = []
-    stack = [p for p in polygons if not p.is_empty]
+    """Simple, hole-free (V, 2) vertex arrays (not closed) that together cover ``polygons``.
+
+    The polygons already small and hole-free (most islands of a chart) are taken as they are,
+    all at once (shapely's vectorised counts and coordinates); only the others are cut.
+    """
+    polys = np.asarray([p for p in polygons if not p.is_empty], dtype=object)
+    if not len(polys):
+        return []
+    small = ((shapely.get_num_interior_rings(polys) == 0)
+             & (shapely.get_num_coordinates(polys) - 1 <= max_vertices))
+    out = _outlines(polys[small])
+    stack = list(polys[~small])
     while stack:
         poly = stack.pop()
         verts = len(poly.exterior.coords) - 1
         if not poly.interiors and verts <= max_vertices:
-            if poly.area > _MIN_AREA_M2:
-                out.append(np.asarray(poly.exterior.coords, dtype=float)[:-1])
+            out += _outlines(np.asarray([poly], dtype=object))
             continue
         stack.extend(_halves(poly))
     return out
+
+
+def _outlines(polys: np.ndarray) -> list[np.ndarray]:
+    """The exterior vertices (not closed) of hole-free polygons with some area, in order."""
+    polys = polys[shapely.area(polys) > _MIN_AREA_M2]
+    if not len(polys):
+        return []
+    xy, which = shapely.get_coordinates(shapely.get_exterior_ring(polys), return_index=True)
+    cuts = np.flatnonzero(np.diff(which)) + 1
+    return [ring[:-1] for ring in np.split(xy, cuts)]
 
 
 def _halves(poly: Polygon) -> list[Polygon]:

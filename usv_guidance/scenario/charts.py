@@ -33,28 +33,39 @@ _POLYGON_TYPES = ("Polygon", "MultiPolygon")
 
 
 def read_chart(path: str | Path, origin: GeoOrigin) -> list[Polygon]:
-    """The land polygons of one chart file, in [north, east] metres about ``origin``."""
+    """The land polygons of one chart file, in [north, east] metres about ``origin``.
+
+    The file is walked once in Python (its structure); the per-position work (range and
+    closure checks, the conversion to metres, building and validating the polygons) is done
+    by numpy and shapely over every ring at once. The error raised is still the first problem
+    in file order.
+    """
     src = str(path)
     p = Path(path)
     if not p.is_file():
         raise ConfigError(src, "", "chart file not found")
     features = _shapefile(p) if p.suffix.lower() == ".shp" else _geojson(p)
-    out: list[Polygon] = []
-    for where, geom in features:
-        if geom is None:
-            continue
-        kind = geom.get("type") if isinstance(geom, dict) else None
-        if kind not in _POLYGON_TYPES:
-            raise ConfigError(src, where, f"geometry type {kind!r} (expected Polygon or "
-                                          "MultiPolygon)")
-        coords = geom.get("coordinates")
-        polys = coords if kind == "MultiPolygon" else [coords]
-        if not isinstance(polys, list):
-            raise ConfigError(src, where, "coordinates: expected a list of rings")
-        for i, rings in enumerate(polys):
-            at = f"{where}.coordinates[{i}]" if kind == "MultiPolygon" else f"{where}.coordinates"
-            out.append(_polygon(rings, origin, src, at))
-    return out
+    rings = _Rings()
+    try:
+        for where, geom in features:
+            if geom is None:
+                continue
+            kind = geom.get("type") if isinstance(geom, dict) else None
+            if kind not in _POLYGON_TYPES:
+                raise ConfigError(src, where, f"geometry type {kind!r} (expected Polygon or "
+                                              "MultiPolygon)")
+            coords = geom.get("coordinates")
+            polys = coords if kind == "MultiPolygon" else [coords]
+            if not isinstance(polys, list):
+                raise ConfigError(src, where, "coordinates: expected a list of rings")
+            for i, poly in enumerate(polys):
+                at = (f"{where}.coordinates[{i}]" if kind == "MultiPolygon"
+                      else f"{where}.coordinates")
+                rings.add_polygon(poly, src, at)
+    except ConfigError as exc:  # raised after any problem earlier in the file
+        rings.check(src, origin)
+        raise exc from None
+    return rings.check(src, origin)
 
 
 def chart_pieces(polygons: Sequence[Polygon], clip: tuple[np.ndarray, np.ndarray] | None
@@ -118,34 +129,75 @@ def _shapefile(path: Path) -> Iterator[tuple[str, Any]]:
 
 
 # ---------------------------------------------------------------------- checks
-def _polygon(rings: Any, origin: GeoOrigin, src: str, where: str) -> Polygon:
-    """One GeoJSON polygon (exterior ring, then holes) as a valid shapely polygon in metres."""
-    if not isinstance(rings, (list, tuple)) or not rings:
-        raise ConfigError(src, where, "expected a list of linear rings")
-    ne = [_ring(r, origin, src, f"{where}[{j}]") for j, r in enumerate(rings)]
-    poly = Polygon(ne[0], ne[1:])
-    if not poly.is_valid:
-        reason = shapely.is_valid_reason(poly)
-        raise ConfigError(src, where, f"invalid polygon: {_lonlat_reason(reason, origin)}")
-    return poly
+class _Rings:
+    """Every ring of a chart as read, checked and converted all at once by :meth:`check`."""
 
+    def __init__(self) -> None:
+        self.arrays: list[np.ndarray] = []  # (P_i, 2) lon/lat of each ring
+        self.where: list[str] = []  # each ring's place in the file
+        self.poly: list[int] = []  # the polygon each ring belongs to (its first is the shell)
+        self.polys: list[str] = []  # each complete polygon's place in the file
 
-def _ring(ring: Any, origin: GeoOrigin, src: str, where: str) -> np.ndarray:
-    try:
-        ll = np.asarray(ring, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(src, where, "expected [lon, lat] positions") from None
-    if ll.ndim != 2 or ll.shape[1] < 2 or len(ll) < 4:
-        raise ConfigError(src, where, "expected a closed ring of at least 4 [lon, lat] positions")
-    lon, lat = ll[:, 0], ll[:, 1]
-    if not np.isfinite(ll[:, :2]).all() or (np.abs(lat) > 90).any() or (np.abs(lon) > 180).any():
-        bad = int(np.flatnonzero(~((np.abs(lat) <= 90) & (np.abs(lon) <= 180)))[0])
-        raise ConfigError(src, f"{where}[{bad}]", f"lon/lat {ll[bad, :2].tolist()} out of range")
-    if not np.array_equal(ll[0, :2], ll[-1, :2]):
-        raise ConfigError(src, where, "ring is not closed (the last position must repeat the "
-                                      "first)")
-    n, e = latlon_to_ned(lat, lon, origin.lat, origin.lon)
-    return np.column_stack([n, e])
+    def add_polygon(self, rings: Any, src: str, where: str) -> None:
+        """One GeoJSON polygon (exterior ring, then holes); its rings' structure checked."""
+        if not isinstance(rings, (list, tuple)) or not rings:
+            raise ConfigError(src, where, "expected a list of linear rings")
+        k = len(self.polys)
+        for j, ring in enumerate(rings):
+            at = f"{where}[{j}]"
+            try:
+                ll = np.asarray(ring, dtype=float)
+            except (TypeError, ValueError):
+                raise ConfigError(src, at, "expected [lon, lat] positions") from None
+            if ll.ndim != 2 or ll.shape[1] < 2 or len(ll) < 4:
+                raise ConfigError(src, at, "expected a closed ring of at least 4 [lon, lat] "
+                                           "positions")
+            self.arrays.append(ll[:, :2])
+            self.where.append(at)
+            self.poly.append(k)
+        self.polys.append(where)
+
+    def check(self, src: str, origin: GeoOrigin) -> list[Polygon]:
+        """The polygons in metres; raises the first bad position, open ring or invalid polygon.
+
+        Order in the file: a polygon's rings (each: positions in range, then closed), then
+        the polygon's validity, then the next polygon.
+        """
+        if not self.arrays:
+            return []
+        ll = np.concatenate(self.arrays)
+        sizes = np.array([len(a) for a in self.arrays])
+        first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        ring_of = np.repeat(np.arange(len(sizes)), sizes)
+        lon, lat = ll[:, 0], ll[:, 1]
+        bad_pos = ~((np.abs(lat) <= 90) & (np.abs(lon) <= 180))  # NaN and inf fail too
+        bad_range = np.zeros(len(sizes), dtype=bool)
+        bad_range[ring_of[bad_pos]] = True
+        open_ring = (ll[first] != ll[first + sizes - 1]).any(axis=1)
+        bad = np.flatnonzero(bad_range | open_ring)
+        poly = np.asarray(self.poly)
+        # Polygons wholly before the first bad ring are built and their validity checked.
+        limit = int(poly[bad[0]]) if len(bad) else len(self.polys)
+        n, e = latlon_to_ned(lat, lon, origin.lat, origin.lon)
+        keep = poly[ring_of] < limit
+        built = shapely.polygons(shapely.linearrings(np.column_stack([n, e])[keep],
+                                                     indices=ring_of[keep]),
+                                 indices=poly[:int(np.count_nonzero(poly < limit))])
+        invalid = np.flatnonzero(~shapely.is_valid(built))
+        if len(invalid):
+            k = int(invalid[0])
+            reason = shapely.is_valid_reason(built[k])
+            raise ConfigError(src, self.polys[k],
+                              f"invalid polygon: {_lonlat_reason(reason, origin)}")
+        if len(bad):
+            r = int(bad[0])
+            if bad_range[r]:
+                at = int(np.flatnonzero(bad_pos[first[r]:first[r] + sizes[r]])[0])
+                raise ConfigError(src, f"{self.where[r]}[{at}]",
+                                  f"lon/lat {ll[first[r] + at].tolist()} out of range")
+            raise ConfigError(src, self.where[r], "ring is not closed (the last position must "
+                                                  "repeat the first)")
+        return list(built)
 
 
 def _lonlat_reason(reason: str, origin: GeoOrigin) -> str:
