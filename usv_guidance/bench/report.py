@@ -28,7 +28,7 @@ from ..guidance.events import json_safe
 __all__ = ["PARTS", "machine_info", "git_state", "save_part", "load_parts", "write_report",
            "goals", "jsonable"]
 
-PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale")
+PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "coastline")
 
 
 # ---------------------------------------------------------------------- data in and out
@@ -143,6 +143,7 @@ def goals(parts: dict[str, dict[str, Any]]) -> list[Goal]:
     out += _quality_goals(q)
     out += _speed_goals(s)
     out += _loop_goals(c)
+    out += _coastline_goals(parts.get("coastline", {}).get("data"))
     return out
 
 
@@ -247,6 +248,8 @@ def write_report(out: Path, bench_dir: Path) -> Path:
         lines += _encounter_section(parts["encounters"])
     if "map-scale" in parts:
         lines += _map_scale_section(parts["map-scale"], plots)
+    if "coastline" in parts:
+        lines += _coastline_section(parts["coastline"], plots)
     lines += _closing(parts, gl)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(out.suffix + ".tmp")
@@ -537,6 +540,91 @@ def _plot_map_scale(axes: Any, rows: list[dict[str, Any]]) -> None:
         ax.legend(fontsize=7)
 
 
+# ---------------------------------------------------------------------- coastline
+_COAST_GOAL = "coastline: 100 % reached, no land touched, median path <= 1.05 x shortest"
+
+
+def _coastline_goals(d: dict[str, Any] | None) -> list[Goal]:
+    if d is None or "skipped" in d:
+        return [Goal(_COAST_GOAL, "", "not run" if d is None else d["skipped"], None, "")]
+    s = d["summary"]
+    met = s["success_rate"] == 1.0 and s["land_touched"] == 0 and s["ratio_median"] <= 1.05
+    gaps = [f"{s['cases'] - s['reached']} not reached" if s["reached"] < s["cases"] else "",
+            f"{s['land_touched']} touched land" if s["land_touched"] else "",
+            f"median {_pct(s['ratio_median'] - 1.05)} over" if s["ratio_median"] > 1.05 else ""]
+    return [Goal(_COAST_GOAL, "100 %, 0, <= 1.05",
+                 f"{s['reached']}/{s['cases']} reached, {s['land_touched']} touched land, "
+                 f"median {_f(s['ratio_median'], 3)}", met, "; ".join(g for g in gaps if g))]
+
+
+def _coastline_why(d: dict[str, Any] | None) -> str:
+    """Where the length goes: escapes (route choice) against the stand-off of free runs."""
+    if not d or "sites" not in d:
+        return ""
+    ok = [c for s in d["sites"] for c in s["cases"] if c["success"]]
+    esc = [c["ratio"] for c in ok if c["escapes"]]
+    free = [c["ratio"] for c in ok if not c["escapes"]]
+    med = (lambda v: _f(float(np.median(v)), 3) if v else "–")  # noqa: E731
+    return (f"The {len(esc)} pairs that needed an escape have a median ratio {med(esc)}, the "
+            f"{len(free)} without one {med(free)}: the length is lost where the field leads "
+            "the boat into a channel or bay that does not go through (the shortest path "
+            "chooses the way round the whole map; the APF sees rho0 "
+            "around it) and the escape backs out. The paths' smallest clearance is "
+            f"{_f(d['summary']['min_clearance_m'], 1)} m against the shortest path's "
+            f"{d['clearance_m']:g} m, so the stand-off is not what costs length.")
+
+
+def _coastline_section(part: dict[str, Any], plots: _Plots) -> list[str]:
+    d = part["data"]
+    lines = ["## Real coastlines", ""]
+    if "skipped" in d:
+        return lines + [f"*Skipped: {d['skipped']}.*", ""]
+    s = d["summary"]
+    lines += [f"Real harbours and archipelagos, GSHHG full resolution (the land within a "
+              "square window about each site, cut into the planner's pieces as a chart is). "
+              f"Start/goal pairs are drawn from a seeded generator (seed {d['seed']}): both "
+              f"ends in open water, at least {d['clear_m']:g} m from land, at least half the "
+              "window apart, their straight line crossing land, and a shortest path that stays "
+              "in the window. *shortest*: the visibility-graph shortest path at the planner's "
+              f"safety margin ({d['clearance_m']:g} m from land; `bench/optimal.py`), the "
+              "yardstick of the quality suites. *ratio*: the planner's path over it. "
+              "*touched*: path segments entering land. *load*: GSHHG window read, converted "
+              "and cut (wall / CPU). *map MB*: resident memory after loading the map minus "
+              "before (/proc/self/statm); *peak MB*: the site's process high-water mark "
+              "(ru_maxrss; each site runs in a fresh process, so this includes the "
+              "interpreter and its imports).", ""]
+    lines += _table(
+        ["site", "window", "vertices", "pieces", "pairs", "reached", "touched", "ratio median",
+         "ratio max", "min clearance", "plan s (median)", "load s wall / CPU", "map MB",
+         "peak MB"],
+        [[f"{x['name']}: {x['what']}", f"{2 * x['half_km']:g} km", str(x["vertices"]),
+          str(x["pieces"]), str(len(x["cases"])),
+          f"{sum(c['success'] for c in x['cases'])}/{len(x['cases'])}",
+          str(sum(c["collisions"] > 0 for c in x["cases"])),
+          _f(_median([c["ratio"] for c in x["cases"] if c["success"]]), 3),
+          _f(max((c["ratio"] for c in x["cases"] if c["success"]), default=None), 3),
+          _f(min((c["min_clearance_m"] for c in x["cases"]), default=None), 1, " m"),
+          _f(_median([c["compute_s"] for c in x["cases"]]), 1),
+          f"{x['load_s']:.2f} / {x['load_cpu_s']:.2f}", _f(x["map_mb"], 0),
+          _f(x["peak_mb"], 0)] for x in d["sites"]])
+    lines += [f"All sites: {s['reached']}/{s['cases']} reached, {s['land_touched']} touched "
+              f"land, path ratio median {_f(s['ratio_median'], 3)}, p90 "
+              f"{_f(s['ratio_p90'], 3)}, max {_f(s['ratio_max'], 3)}; smallest clearance "
+              f"{_f(s['min_clearance_m'], 1)} m.", ""]
+    lines += _table(
+        ["case", "straight", "shortest", "path", "ratio", "escapes", "steps", "plan s"],
+        [[c["scenario"], _f(p["straight_m"], 0, " m"), _f(c["optimal_length_m"], 0, " m"),
+          _f(c["path_length_m"], 0, " m"), _f(c["ratio"], 3), str(c["escapes"]),
+          str(c["steps"]), _f(c["compute_s"], 1)]
+         for x in d["sites"] for p, c in zip(x["pairs"], x["cases"], strict=True)])
+    return lines
+
+
+def _median(values: Sequence[Any]) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.median(v)) if v else None
+
+
 # ---------------------------------------------------------------------- closed loop
 def _loop_section(part: dict[str, Any], plots: _Plots) -> list[str]:
     c = part["data"]
@@ -767,6 +855,8 @@ def _why(g: Goal, parts: dict[str, dict[str, Any]]) -> str:
                 f"optimum keeps {q['clearance_m']:g} m: repulsion acts out to rho0, so the APF "
                 "path rounds obstacles wide, and it turns "
                 f"{rnd['heading_per_100m_median_deg']:.0f}° per 100 m (median).")
+    if g.name.startswith("coastline"):
+        return _coastline_why(parts.get("coastline", {}).get("data"))
     if g.name.startswith("traditional") and q:
         return "The trap set's traps do not stall the plain APF as often as intended."
     return ""

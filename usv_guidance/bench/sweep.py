@@ -11,7 +11,8 @@ a Dask/Ray executor's map), so a cluster runs the same sweep without any change 
 
 :func:`run_options` does the same for the on/off options (``OPTIONS``), each value over every
 family of :func:`option_suites` (circle fields, polygon fields, dense circle fields, the trap
-set), so a default is chosen on all of them together rather than on the one it was tuned on.
+set, real coastlines), so a default is chosen on all of them together rather than on the one
+it was tuned on.
 """
 
 from __future__ import annotations
@@ -162,7 +163,7 @@ def bench_part(config: PlannerConfig, *, quick: bool = False, mapper: Mapper = m
     scs = sweep_suite(quick)
     rows, _ = run_sweep(config, scs, planner=planner, axes=QUICK_AXES if quick else AXES,
                         mapper=mapper)
-    families = option_suites(quick)
+    families = option_suites(quick, config=config)
     options = run_options(config, families, planner=planner, mapper=mapper)
     return {"planner": planner, "scenarios": [s.name for s in scs],
             "rows": [asdict(r) for r in rows],
@@ -176,6 +177,8 @@ OPTIONS: dict[str, tuple[Any, ...]] = {
     "escape.boundary_fallback": (True, False),
     "escape.fallback": ("visibility", "boundary"),
     "trap.limit_cycle": (True, False),
+    # The route's A* budget: real coastlines' long ways round need more than random fields.
+    "escape.route_max_expansions": (400, 4000),
 }
 
 
@@ -205,21 +208,31 @@ def _get(config: PlannerConfig, option: str) -> Any:
     return getattr(getattr(config, section), key)
 
 
-def option_suites(quick: bool = False, *, count: int = 40) -> dict[str, list[Scenario]]:
-    """The families the options are judged on: ``count`` fields of each kind and the trap set.
+def option_suites(quick: bool = False, *, count: int = 40, config: PlannerConfig | None = None,
+                  coast_pairs: int = 2) -> dict[str, list[Scenario]]:
+    """The families the options are judged on: ``count`` fields of each kind, the trap set and
+    real coastlines.
 
     Circle fields are the random suite's even seeds, polygon fields its odd ones (about a third
-    star polygons); dense fields have 50-80 circles (where orbits near the goal were found).
+    star polygons); dense fields have 50-80 circles (where orbits near the goal were found);
+    coastlines are the first ``coast_pairs`` pairs of each site of the coastline suite (one of
+    each quick site with ``quick``; none without the GSHHG data).
     """
+    from .coastline import coastline_scenarios
     from .suites import random_field, trap_set
 
     n = 3 if quick else count
-    return {
+    families = {
         "circles": [random_field(2 * s, polygons=False) for s in range(n)],
         "polygons": [random_field(2 * s + 1, polygons=True) for s in range(n)],
         "dense": [random_field(s, 50, 80, polygons=False) for s in range(n)],
         "traps": trap_set(quick=quick),
     }
+    coast = coastline_scenarios(config or PlannerConfig(), quick=quick,
+                                pairs=1 if quick else coast_pairs)
+    if coast:
+        families["coastline"] = coast
+    return families
 
 
 def run_options(

@@ -4,10 +4,11 @@ Parts: ``quality`` (every planner over the paper cases, the trap set and the ran
 ``speed`` (step time against obstacle count, the PSO search against pyswarms), ``closed-loop``
 (the service flying the mock SITL), ``sweep`` (parameter sensitivity), ``encounters`` (the
 Imazu cases and random traffic, the rules of the road against plain repulsion), ``map-scale``
-(planner cost on real coastline charts of growing size, against the code before charts);
-``all`` is every part. ``fidelity`` (never part of ``all``: it needs ArduPilot's SITL) flies
-the same manoeuvres on the mock and on the real Rover motorboat SITL and writes
-``docs/fidelity.md``.
+(planner cost on real coastline charts of growing size, against the code before charts),
+``coastline`` (real harbours and archipelagos: start/goal pairs across land against the
+shortest path at the safety margin); ``all`` is every part. ``fidelity`` (never part of
+``all``: it needs ArduPilot's SITL) flies the same manoeuvres on the mock and on the real
+Rover motorboat SITL and writes ``docs/fidelity.md``.
 Each part saves its results as JSON under ``<out dir>/bench/`` and the report is rendered from
 every part saved there, so running one part refreshes only its section. ``--quick`` runs small
 suites (1-2 minutes in all). ``--executor dask[:ADDRESS]`` runs the quality and sweep jobs on a
@@ -29,7 +30,7 @@ from ..planner.apf import PLANNERS
 
 __all__ = ["register", "main"]
 
-_PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale")
+_PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "coastline")
 _REPO = Path(__file__).resolve().parents[2]
 
 
@@ -133,6 +134,9 @@ def _run_part(part: str, config: Any, args: argparse.Namespace, mapper: Any,
     if part == "map-scale":
         from ..bench import map_scale
         return map_scale.bench_part(quick=args.quick, repo=_REPO)
+    if part == "coastline":
+        from ..bench import coastline
+        return coastline.bench_part(config.planner, quick=args.quick, workers=args.workers)
     from ..bench import closed_loop
     return closed_loop.bench_part(config, quick=args.quick, sitl=args.sitl,
                                   progress=lambda s: print(f"  flying {s}", flush=True))

@@ -21,6 +21,7 @@ exactly as before.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -37,6 +38,9 @@ INDEX_MIN_POLYGONS = 64
 # (rho0) or trap reading the planner is configured with.
 EXACT_WITHIN_M = 1000.0
 _CHUNK = 128  # query points per pass on large maps: (N, Q) temporaries stay a few MB
+# Small maps scan every edge; past this many (segment, edge) pairs a query goes in slices
+# (a 3,000-step path against 35 pieces of 126 edges made 1.3 GB of temporaries at once).
+_SCAN_ELEMENTS = 1 << 18
 
 
 def _cell_key(i: np.ndarray | int, j: np.ndarray | int) -> np.ndarray | int:
@@ -204,6 +208,16 @@ class Obstacles:
             out = np.minimum(out, (d - self.radii).min(axis=-1))
         if self.indexed:
             out = np.minimum(out, self._segments_indexed(a, b, shape))
+        elif self.n_polygons and math.prod(shape) * self._a.shape[0] * self._a.shape[1] > (
+                _SCAN_ELEMENTS):
+            # Many segments (a whole path) against every edge: in slices, so the (N, Q, M)
+            # temporaries stay small; each segment's answer is the same as in one pass.
+            fa = np.broadcast_to(a, shape + (2,)).reshape(-1, 2)
+            fb = np.broadcast_to(b, shape + (2,)).reshape(-1, 2)
+            n = max(1, _SCAN_ELEMENTS // (self._a.shape[0] * self._a.shape[1]))
+            part = np.concatenate([self.segment_clearance(fa[i:i + n], fb[i:i + n])
+                                   for i in range(0, len(fa), n)])
+            out = np.minimum(out, part.reshape(shape))
         elif self.n_polygons:
             # Segment-edge distance (0 when they cross); a segment wholly inside has its
             # end point inside, which the signed point distance catches.
