@@ -188,9 +188,19 @@ def _line_length() -> float:
     return float(np.hypot(GOAL[0] - START[0], GOAL[1] - START[1]))
 
 
-def _rect(to_ne: Callable[..., Any], a0: float, a1: float, c0: float, c1: float) -> list:
-    """An axis-aligned rectangle in the local frame, as [n, e] vertices."""
-    return to_ne([a0, a1, a1, a0], [c0, c0, c1, c1]).tolist()
+def _rect(a0: float, a1: float, c0: float, c1: float) -> tuple[list[float], list[float]]:
+    """An axis-aligned rectangle in the local frame: its (along, across) vertices."""
+    return [a0, a1, a1, a0], [c0, c0, c1, c1]
+
+
+def _trap(name: str, *, centres: tuple[Any, Any] | None = None, radius_m: float = 0.0,
+          polygons: Sequence[tuple[Any, Any]] = ()) -> Scenario:
+    """The one builder of the trap families, from shapes in the local (along, across) frame
+    of the start-goal line: circles of one radius at ``centres`` (along, across arrays) and
+    polygons given as (along, across) vertex sequences."""
+    to_ne = _frame()
+    circles = [] if centres is None else [(p.tolist(), radius_m) for p in to_ne(*centres)]
+    return _build(name, START, GOAL, circles, [to_ne(a, c).tolist() for a, c in polygons])
 
 
 def u_cup(
@@ -201,26 +211,18 @@ def u_cup(
     ``width_m`` is the inside width, ``depth_m`` the inside depth, ``bottom_along_m`` where the
     inside of the bottom wall sits along the line. The vessel is drawn straight into the cup.
     """
-    to_ne = _frame()
     b, d, w, t = bottom_along_m, depth_m, width_m / 2, wall_m
     a = [b - d, b + t, b + t, b - d, b - d, b, b, b - d]
     c = [-w - t, -w - t, w + t, w + t, w, w, -w, -w]
-    return _build(f"cup_poly_d{depth_m:.0f}", START, GOAL, [], [to_ne(a, c).tolist()])
+    return _trap(f"cup_poly_d{depth_m:.0f}", polygons=[(a, c)])
 
 
-def u_cup_circles(
-    depth_m: float,
-    *,
-    width_m: float = 160.0,
-    radius_m: float = 20.0,
-    spacing_m: float = 30.0,
-    bottom_along_m: float = 720.0,
-) -> Scenario:
+def u_cup_circles(depth_m: float, *, width_m: float = 160.0, radius_m: float = 20.0,
+                  spacing_m: float = 30.0, bottom_along_m: float = 720.0) -> Scenario:
     """The paper's kind of U: a group of overlapping circles along a U outline.
 
     ``spacing_m`` < 2 ``radius_m`` makes the wall solid, so the only way out is back.
     """
-    to_ne = _frame()
     half = width_m / 2 + radius_m
     n_bottom = max(2, math.ceil(2 * half / spacing_m) + 1)
     n_arm = max(1, math.ceil(depth_m / spacing_m))
@@ -228,40 +230,28 @@ def u_cup_circles(
     arm_along = bottom_along_m - np.arange(1, n_arm + 1) * (depth_m / n_arm)
     a = np.concatenate([np.full(n_bottom, bottom_along_m), arm_along, arm_along])
     c = np.concatenate([across, np.full(n_arm, -half), np.full(n_arm, half)])
-    centres = to_ne(a + radius_m, c)
-    circles = [(p.tolist(), radius_m) for p in centres]
-    return _build(f"cup_circles_d{depth_m:.0f}", START, GOAL, circles, [])
+    return _trap(f"cup_circles_d{depth_m:.0f}", centres=(a + radius_m, c), radius_m=radius_m)
 
 
-def gate(
-    width_m: float,
-    offset_m: float = 0.0,
-    *,
-    along_m: float = 640.0,
-    half_length_m: float = 420.0,
-    wall_m: float = 20.0,
-) -> Scenario:
+def gate(width_m: float, offset_m: float = 0.0, *, along_m: float = 640.0,
+         half_length_m: float = 420.0, wall_m: float = 20.0) -> Scenario:
     """A wall across the line with one gate of ``width_m``, its centre ``offset_m`` to the side.
 
     The wall's ends leave the long way round open, so a path always exists; the gate is the
     short way.
     """
-    to_ne = _frame()
     lo, hi = offset_m - width_m / 2, offset_m + width_m / 2
-    left = _rect(to_ne, along_m, along_m + wall_m, -half_length_m, lo)
-    right = _rect(to_ne, along_m, along_m + wall_m, hi, half_length_m)
-    return _build(f"gate_w{width_m:.0f}_o{offset_m:.0f}", START, GOAL, [], [left, right])
+    left = _rect(along_m, along_m + wall_m, -half_length_m, lo)
+    right = _rect(along_m, along_m + wall_m, hi, half_length_m)
+    return _trap(f"gate_w{width_m:.0f}_o{offset_m:.0f}", polygons=[left, right])
 
 
 def long_wall(
     length_m: float, offset_m: float = 0.0, *, along_m: float = 640.0, wall_m: float = 20.0
 ) -> Scenario:
     """A solid wall across the line, ``length_m`` long, its centre ``offset_m`` to the side."""
-    to_ne = _frame()
-    rect = _rect(
-        to_ne, along_m, along_m + wall_m, offset_m - length_m / 2, offset_m + length_m / 2
-    )
-    return _build(f"wall_l{length_m:.0f}_o{offset_m:.0f}", START, GOAL, [], [rect])
+    rect = _rect(along_m, along_m + wall_m, offset_m - length_m / 2, offset_m + length_m / 2)
+    return _trap(f"wall_l{length_m:.0f}_o{offset_m:.0f}", polygons=[rect])
 
 
 def goal_beside(gap_m: float, side: str = "before", *, radius_m: float = 40.0) -> Scenario:
@@ -269,15 +259,14 @@ def goal_beside(gap_m: float, side: str = "before", *, radius_m: float = 40.0) -
 
     This is the goal-non-reachable-with-obstacle-nearby case that Eq. (8) exists for.
     """
-    to_ne = _frame()
     length = _line_length()
     dist = radius_m + gap_m
     offsets = {"before": (-dist, 0.0), "side": (0.0, dist), "behind": (dist, 0.0)}
     if side not in offsets:
         raise ValueError(f"side must be one of {sorted(offsets)}, got {side!r}")
     da, dc = offsets[side]
-    centre = to_ne(length + da, dc).tolist()
-    return _build(f"goal_beside_{side}_g{gap_m:.0f}", START, GOAL, [(centre, radius_m)], [])
+    return _trap(f"goal_beside_{side}_g{gap_m:.0f}", centres=([length + da], [dc]),
+                 radius_m=radius_m)
 
 
 # Enclosure scores (Eq. 14, at the ring centre) swept across the 0.6 escalation threshold.
@@ -289,13 +278,8 @@ def ring_enclosure_score(gap_rad: float) -> float:
     return (2 * math.pi - gap_rad) / (2 * math.pi)
 
 
-def ring_with_gap(
-    score: float,
-    *,
-    ring_radius_m: float = 70.0,
-    radius_m: float = 15.0,
-    centre_along_m: float = 700.0,
-) -> Scenario:
+def ring_with_gap(score: float, *, ring_radius_m: float = 70.0, radius_m: float = 15.0,
+                  centre_along_m: float = 700.0) -> Scenario:
     """A ring of overlapping circles on the line with one gap facing the start.
 
     The gap's angular width g is chosen so that the enclosure score at the ring centre,
@@ -312,15 +296,13 @@ def ring_with_gap(
     n = math.ceil((2 * math.pi - gap) / step_max) + 1
     if n < 2 or (2 * math.pi - gap) / (n - 1) >= gap:
         raise ValueError(f"score {score} gives no single largest gap with these sizes")
-    to_ne = _frame()
     # Bearing pi (in the local frame) faces the start; the gap is centred on it.
     phi = math.pi + gap / 2 + np.arange(n) * ((2 * math.pi - gap) / (n - 1))
     across = ring_radius_m * np.sin(phi)
     along = centre_along_m + ring_radius_m * np.cos(phi)
-    circles = [(p.tolist(), radius_m) for p in to_ne(along, across)]
     chord = 2 * ring_radius_m * math.sin(gap / 2) - 2 * radius_m
     name = f"ring_S{ring_enclosure_score(gap):.2f}_gap{chord:.0f}m"
-    return _build(name, START, GOAL, circles, [])
+    return _trap(name, centres=(along, across), radius_m=radius_m)
 
 
 # ---------------------------------------------------------------------- paper fallbacks
