@@ -178,14 +178,17 @@ def run_site(job: tuple[Site, PlannerConfig, int, int]) -> dict[str, Any]:
     before, from /proc/self/statm); ``peak_mb`` is the process's high-water mark (ru_maxrss),
     meaningful because each site runs in a fresh process (see :func:`bench_part`).
     """
+    from .map_scale import coast_geojson, resident_mb
+
     site, config, n_pairs, seed = job
     clearance = clearance_for(config)
-    before = _resident_mb()
+    coast_geojson(site.lat, site.lon, 0.1)  # imports and first reads done before measuring
+    before = resident_mb()
     t0, c0 = time.perf_counter(), time.process_time()
     land = site_land(site)
     obstacles = site_obstacles(land)
     load_s, load_cpu_s = time.perf_counter() - t0, time.process_time() - c0
-    map_mb = _resident_mb() - before
+    map_mb = resident_mb() - before
     t0 = time.perf_counter()
     graph = VisibilityGraph(obstacles, clearance)
     pairs = choose_pairs(obstacles, site.half_km * 1e3, n_pairs, clearance_m=clearance,
@@ -208,13 +211,6 @@ def run_site(job: tuple[Site, PlannerConfig, int, int]) -> dict[str, Any]:
                    "optimal_path": p.optimum.path.tolist()} for p in pairs],
         "cases": [c.to_dict() for c in cases],
     }
-
-
-def _resident_mb() -> float:
-    import os
-
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
 # ---------------------------------------------------------------------- the bench part

@@ -5,7 +5,8 @@ The maps are windows of growing size on one real coastline, GSHHG full resolutio
 written as GeoJSON charts and loaded as a scenario would load them. Per map: load time (read,
 convert, clip, cut into pieces), the planner's step time (median and p99 outside escape
 searches), the escape searches' time, and the peak memory of the process that planned it (each
-map runs in a fresh process, so peaks do not carry over).
+map runs in a fresh process, so peaks do not carry over), and the resident memory the map itself
+adds (after loading minus before).
 
 Start and goal are in open water on either side of the window's centre, their straight line
 crossing land where the coastline allows, so the steps run along the coast.
@@ -27,7 +28,7 @@ import numpy as np
 from ..geo import GeoOrigin
 
 __all__ = ["SITE", "HALF_WIDTHS_KM", "BASELINE_REF", "gshhg_file", "coast_geojson",
-           "run_map_scale", "bench_part"]
+           "run_map_scale", "bench_part", "resident_mb"]
 
 # The Turku and Aland archipelago: tens of thousands of islands, so every window is real coast.
 SITE = (60.2, 21.5)  # lat, lon
@@ -119,7 +120,12 @@ def _plan(planner_for: Any, pairs: list[tuple[np.ndarray, np.ndarray]], max_step
 
 
 def _child(job: dict[str, Any], conn: Any) -> None:
-    """One map in a fresh process: load, plan, peak memory (ru_maxrss)."""
+    """One map in a fresh process: load (wall and CPU), plan, memory.
+
+    ``map_mb`` is what the loaded map adds to the resident memory (RSS after loading minus
+    RSS just before, from /proc/self/statm); ``peak_mb`` the process's high-water mark
+    (ru_maxrss) over load and planning.
+    """
     import sys
 
     if job["old_root"]:  # the code before charts, on the same land as plain polygons
@@ -132,18 +138,18 @@ def _child(job: dict[str, Any], conn: Any) -> None:
     from usv_guidance.planner.obstacles import Obstacles
 
     cfg = load_config().planner
-    base_mb = _resident_mb()  # now, not the high-water mark the start-up imports left
-    t0 = time.perf_counter()
+    if not job["old_root"]:
+        from usv_guidance.scenario import load_scenario
+    base_mb = resident_mb()  # now, with the imports done: the map's own memory is the rise
+    t0, c0 = time.perf_counter(), time.process_time()
     if job["old_root"]:
         with np.load(job["polygons"]) as z:
             obstacles = Obstacles.from_shapes(polygons=[z[k] for k in z.files])
-        pieces = obstacles.n_polygons
     else:
-        from usv_guidance.scenario import load_scenario
-
         obstacles = load_scenario(job["scenario"]).obstacles
-        pieces = obstacles.n_polygons
-    load_s = time.perf_counter() - t0
+    load_s, load_cpu_s = time.perf_counter() - t0, time.process_time() - c0
+    map_mb = resident_mb() - base_mb
+    pieces = obstacles.n_polygons
     try:
         pairs = [(np.array(s), np.array(g)) for s, g in job["pairs"]]
         out = _plan(lambda g: make_planner("improved", cfg, obstacles, g), pairs,
@@ -151,11 +157,13 @@ def _child(job: dict[str, Any], conn: Any) -> None:
     except MemoryError:
         out = {"failed": f"out of memory (limit {job['mem_limit'] >> 30} GB)"}
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    out.update(load_s=load_s, pieces=pieces, peak_mb=peak, map_mb=peak - base_mb)
+    out.update(load_s=load_s, load_cpu_s=load_cpu_s, pieces=pieces, peak_mb=peak,
+               map_mb=map_mb)
     conn.send(out)
 
 
-def _resident_mb() -> float:
+def resident_mb() -> float:
+    """This process's resident memory now, MB (/proc/self/statm)."""
     import os
 
     with open("/proc/self/statm") as f:

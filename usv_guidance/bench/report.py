@@ -505,15 +505,18 @@ def _map_scale_section(part: dict[str, Any], plots: _Plots) -> list[str]:
               "loaded as scenarios (read, convert, cut into pieces); `improved` flies start/goal "
               "pairs about 2-3 km apart in open water across the centre, one fresh process per "
               "map. Step times are CPU time of `Planner.step` (the machine is shared), apart "
-              "from the steps that ran an escape search (\"search\"). *map MB*: peak "
-              "resident memory minus the process's own before loading. *old*: the code "
+              "from the steps that ran an escape search (\"search\"). *load*: wall / CPU seconds "
+              "of loading the scenario with its chart. *map MB*: the resident memory the "
+              "loaded map adds (RSS after loading minus RSS just before, /proc/self/statm); "
+              "*peak MB*: the process's high-water mark over load and planning (ru_maxrss, "
+              "with the interpreter and its imports). *old*: the code "
               f"before charts (`{m['baseline'] or 'not available'}`) on the same land as plain "
               "polygons, up to where it stops being practical.", ""]
     lines += _table(
         ["half-width", "vertices", "code", "polygons", "load", "steps", "median", "p99",
          "searches", "search max", "reached", "map MB", "peak MB"],
         [[f"{r['half_width_km']:g} km", str(r["vertices"]), r["code"], str(r.get("pieces", "")),
-          _f(r.get("load_s"), 2, " s"), str(r.get("steps", "")),
+          _load(r), str(r.get("steps", "")),
           _f(r.get("step_median_ms"), 3, " ms"), _f(r.get("step_p99_ms"), 2, " ms"),
           str(r.get("searches", "")), _f(r.get("search_max_ms"), 1, " ms"),
           str(r.get("reached", r.get("failed", ""))), _f(r.get("map_mb"), 0),
@@ -521,6 +524,12 @@ def _map_scale_section(part: dict[str, Any], plots: _Plots) -> list[str]:
     lines += plots.add("map_scale.png", "Planner cost against chart size (real coastline)",
                        lambda ax: _plot_map_scale(ax, m["rows"]), size=(10.0, 4.0), ncols=2)
     return lines
+
+
+def _load(r: dict[str, Any]) -> str:
+    if r.get("load_cpu_s") is None:
+        return _f(r.get("load_s"), 2, " s")
+    return f"{r['load_s']:.2f} / {r['load_cpu_s']:.2f} s"
 
 
 def _plot_map_scale(axes: Any, rows: list[dict[str, Any]]) -> None:
