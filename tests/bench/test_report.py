@@ -76,3 +76,17 @@ def test_sweep_section_renders_the_options_table(tmp_path: Path) -> None:
     assert ("| escape.boundary_fallback | **true** | circles | 40 | **100.0 %** | **1.070** |"
             in text)
     assert "| escape.boundary_fallback | false | circles | 40 | 100.0 % | 1.080 |" in text
+
+
+def test_option_verdicts_name_the_best_value_over_every_family() -> None:
+    def row(value: str, default: bool, suite: str, rate: float, ratio: float) -> dict:
+        return {"option": "escape.x", "value": value, "is_default": default, "suite": suite,
+                "success_rate": rate, "ratio_median": ratio, "collisions": 0}
+
+    rows = [row("true", True, "circles", 1.0, 1.01), row("true", True, "all", 0.95, 1.04),
+            row("false", False, "circles", 0.9, 1.0), row("false", False, "all", 0.97, 1.08)]
+    (line,) = report.option_verdicts(rows)
+    assert "best `false` (97.0 %, 1.080)" in line and "the default `true` gives 95.0 %" in line
+    rows[1]["success_rate"] = 0.97  # a tie on success: the shorter median path wins
+    (line,) = report.option_verdicts(rows)
+    assert "best `true`" in line and line.endswith("the default, kept.")

@@ -745,7 +745,36 @@ def _sweep_section(part: dict[str, Any], plots: _Plots) -> list[str]:
                           _f(r["ratio_mean"], 3), str(r["collisions"])])
         lines += _table(["option", "value", "suite", "cases", "success", "median ratio",
                          "mean ratio", "collisions"], orows)
+        lines += ["Over every family together (the `all` rows: success first, then the median "
+                  "path ratio, then collisions):", ""]
+        lines += [f"- {line}" for line in option_verdicts(w["options"])] + [""]
     return lines
+
+
+def option_verdicts(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Per option, the value that does best on the ``all`` rows, and whether it is the
+    default."""
+    out = []
+    for opt in dict.fromkeys(r["option"] for r in rows):
+        every = [r for r in rows if r["option"] == opt and r["suite"] == "all"]
+        if not every:
+            continue
+
+        def key(r: dict[str, Any]) -> tuple[float, float, int]:
+            ratio = r["ratio_median"]
+            return (-(r["success_rate"] or 0.0),
+                    ratio if ratio is not None and math.isfinite(ratio) else math.inf,
+                    r["collisions"])
+
+        best = min(every, key=key)
+        default = next(r for r in every if r["is_default"])
+        tie = key(best) == key(default)
+        out.append(f"`{opt}`: best `{best['value']}` ({_pct(best['success_rate'])}, "
+                   f"{_f(best['ratio_median'], 3)}); "
+                   + ("the default, kept." if tie else
+                      f"the default `{default['value']}` gives "
+                      f"{_pct(default['success_rate'])}, {_f(default['ratio_median'], 3)}."))
+    return out
 
 
 def _plot_sweep(axes: Any, w: dict[str, Any]) -> None:
