@@ -574,13 +574,14 @@ def _coastline_why(d: dict[str, Any] | None) -> str:
     esc = [c["ratio"] for c in ok if c["escapes"]]
     free = [c["ratio"] for c in ok if not c["escapes"]]
     med = (lambda v: _f(float(np.median(v)), 3) if v else "–")  # noqa: E731
-    return (f"The {len(esc)} pairs that needed an escape have a median ratio {med(esc)}, the "
-            f"{len(free)} without one {med(free)}: the length is lost where the field leads "
-            "the boat into a channel or bay that does not go through (the shortest path "
-            "chooses the way round the whole map; the APF sees rho0 "
-            "around it) and the escape backs out. The paths' smallest clearance is "
-            f"{_f(d['summary']['min_clearance_m'], 1)} m against the shortest path's "
-            f"{d['clearance_m']:g} m, so the stand-off is not what costs length.")
+    return (f"The {len(esc)} reached pairs that needed an escape have a median ratio "
+            f"{med(esc)}, the {len(free)} without one {med(free)}: where the field alone "
+            "steers, the APF's stand-off (repulsion out to rho0) costs that little; the length "
+            "is lost where the field leads the boat into a channel or bay that does not go "
+            "through (the shortest path sees the whole map, the field only rho0 about the "
+            "boat) and the escape backs out. The paths came to "
+            f"{_f(d['summary']['min_clearance_m'], 1)} m of land at the closest; the shortest "
+            f"path keeps {d['clearance_m']:g} m at every bend.")
 
 
 def _coastline_section(part: dict[str, Any], plots: _Plots) -> list[str]:

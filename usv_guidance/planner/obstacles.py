@@ -43,11 +43,6 @@ _CHUNK = 128  # query points per pass on large maps: (N, Q) temporaries stay a f
 _SCAN_ELEMENTS = 1 << 18
 
 
-def _cell_key(i: np.ndarray | int, j: np.ndarray | int) -> np.ndarray | int:
-    """One int64 per grid cell (row i, column j), sorted row by row; |i|, |j| < 2**31."""
-    return (np.asarray(i, dtype=np.int64) << 32) + (np.asarray(j, dtype=np.int64) + 2**31)
-
-
 def _pack(polys: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
     """Polygon edges packed (Q, Mmax, 2) from a to b, padded with zero-length edges at the
     first vertex, and each polygon's bounding circle (centroid of the vertices, radius)."""
@@ -244,22 +239,19 @@ class Obstacles:
         cost does not grow with the map."""
         grid = self._grid()
         cell = grid["cell"]
-        lo = np.floor((q - reach - grid["origin"]) / cell).astype(np.int64)
-        hi = np.floor((q + reach - grid["origin"]) / cell).astype(np.int64)
-        keys, starts, members = grid["keys"], grid["starts"], grid["members"]
-        rows = np.arange(lo[0], hi[0] + 1)  # a row of cells is one run of the sorted keys
-        a = np.searchsorted(keys, _cell_key(rows, lo[1]), side="left")
-        b = np.searchsorted(keys, _cell_key(rows, hi[1]), side="right")
-        found = [members[starts[x]:starts[y]] for x, y in zip(a, b, strict=True) if y > x]
+        lo = np.floor((q - reach - grid["origin"]) / cell).astype(int)
+        hi = np.floor((q + reach - grid["origin"]) / cell).astype(int)
+        cells, members = grid["cells"], grid["members"]
+        found = [members[slice(*cells[k])] for i in range(lo[0], hi[0] + 1)
+                 for j in range(lo[1], hi[1] + 1) if (k := (i, j)) in cells]
         if not found:
             return np.zeros(0, dtype=int)
-        return np.unique(np.concatenate(found))
+        return found[0] if len(found) == 1 else np.unique(np.concatenate(found))
 
     def _grid(self) -> dict:
         """Polygon indices per grid cell (built on first use): cells about twice the median
-        polygon, so a lookup within rho0 reads a handful of cells. Stored as the occupied
-        cells' sorted keys, where each cell's members start, and the members in cell order
-        (built with numpy, no loop over polygons)."""
+        polygon, so a lookup within rho0 reads a handful of cells. Built with numpy (every
+        (polygon, cell) pair at once, sorted by cell); the dict only maps a cell to its run."""
         grid = self.__dict__.get("_grid_cache")
         if grid is not None:
             return grid
@@ -273,11 +265,16 @@ class Obstacles:
         poly = np.repeat(np.arange(len(lo)), count)
         # Each (polygon, cell) pair: its rank k among the polygon's cells -> (row, column).
         k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-        key = _cell_key(i0[poly, 0] + k // span[poly, 1], i0[poly, 1] + k % span[poly, 1])
-        order = np.argsort(key, kind="stable")
-        keys, starts = np.unique(key[order], return_index=True)
-        grid = {"origin": origin, "cell": cell, "keys": keys,
-                "starts": np.append(starts, len(order)), "members": poly[order]}
+        row = i0[poly, 0] + k // span[poly, 1]
+        col = i0[poly, 1] + k % span[poly, 1]
+        order = np.lexsort((poly, col, row))  # by cell, and within a cell by polygon
+        row, col, members = row[order], col[order], poly[order]
+        first = np.flatnonzero(np.r_[True, (row[1:] != row[:-1]) | (col[1:] != col[:-1])])
+        # Each occupied cell -> (start, end) of its run in ``members``.
+        ends = np.r_[first[1:], len(members)].tolist()
+        cells = dict(zip(zip(row[first].tolist(), col[first].tolist(), strict=True),
+                         zip(first.tolist(), ends, strict=True), strict=True))
+        grid = {"origin": origin, "cell": cell, "cells": cells, "members": members}
         object.__setattr__(self, "_grid_cache", grid)
         return grid
 
