@@ -71,8 +71,9 @@ QUICK_SITES = ("oslofjord", "stonington")
 
 
 # ---------------------------------------------------------------------- land
-def site_land(site: Site) -> list[Any]:
-    """The site's GSHHG land as shapely polygons in [north, east] metres about its centre."""
+def site_land(site: Site, geojson: dict[str, Any] | None = None) -> list[Any]:
+    """The site's GSHHG land (or the ``geojson`` already read for it) as shapely polygons in
+    [north, east] metres about its centre."""
     import shapely
     from shapely.geometry import shape
 
@@ -83,7 +84,7 @@ def site_land(site: Site) -> list[Any]:
         n, e = latlon_to_ned(lonlat[:, 1], lonlat[:, 0], site.lat, site.lon)
         return np.column_stack([n, e])
 
-    gj = coast_geojson(site.lat, site.lon, site.half_km)
+    gj = geojson or coast_geojson(site.lat, site.lon, site.half_km)
     return [shapely.transform(shape(f["geometry"]), to_ne) for f in gj["features"]]
 
 
@@ -174,19 +175,21 @@ def _sites(quick: bool) -> tuple[Site, ...]:
 def run_site(job: tuple[Site, PlannerConfig, int, int]) -> dict[str, Any]:
     """Load one site, choose its pairs, plan each: a top-level function for a process pool.
 
-    Memory: ``map_mb`` is the resident memory the loaded map adds (RSS after load minus RSS
-    before, from /proc/self/statm); ``peak_mb`` is the process's high-water mark (ru_maxrss),
+    Memory: ``map_mb`` is the resident memory the map adds (RSS after converting the GSHHG
+    window, cutting it and building the grid, minus RSS before, both after a garbage
+    collection; /proc/self/statm); ``peak_mb`` is the process's high-water mark (ru_maxrss),
     meaningful because each site runs in a fresh process (see :func:`bench_part`).
     """
     from .map_scale import coast_geojson, resident_mb
 
     site, config, n_pairs, seed = job
     clearance = clearance_for(config)
-    coast_geojson(site.lat, site.lon, 0.1)  # imports and first reads done before measuring
-    before = resident_mb()
     t0, c0 = time.perf_counter(), time.process_time()
-    land = site_land(site)
+    gj = coast_geojson(site.lat, site.lon, site.half_km)  # the data source, read and clipped
+    before = resident_mb()  # the GeoJSON stays alive: the map's memory is the rise from here
+    land = site_land(site, gj)
     obstacles = site_obstacles(land)
+    obstacles.polygons_near(np.zeros(2), 0.0)  # the grid index, built on first use
     load_s, load_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     map_mb = resident_mb() - before
     t0 = time.perf_counter()

@@ -140,7 +140,7 @@ def _child(job: dict[str, Any], conn: Any) -> None:
     cfg = load_config().planner
     if not job["old_root"]:
         from usv_guidance.scenario import load_scenario
-    base_mb = resident_mb()  # now, with the imports done: the map's own memory is the rise
+    base_mb = resident_mb()  # imports done, garbage collected: the map's memory is the rise
     t0, c0 = time.perf_counter(), time.process_time()
     if job["old_root"]:
         with np.load(job["polygons"]) as z:
@@ -148,7 +148,7 @@ def _child(job: dict[str, Any], conn: Any) -> None:
     else:
         obstacles = load_scenario(job["scenario"]).obstacles
     load_s, load_cpu_s = time.perf_counter() - t0, time.process_time() - c0
-    map_mb = resident_mb() - base_mb
+    map_mb = resident_mb() - base_mb  # what the parse left behind counts: it is the load's
     pieces = obstacles.n_polygons
     try:
         pairs = [(np.array(s), np.array(g)) for s, g in job["pairs"]]
@@ -163,8 +163,12 @@ def _child(job: dict[str, Any], conn: Any) -> None:
 
 
 def resident_mb() -> float:
-    """This process's resident memory now, MB (/proc/self/statm)."""
+    """This process's resident memory now, MB (/proc/self/statm), after a garbage collection
+    (so objects only waiting for the collector do not count)."""
+    import gc
     import os
+
+    gc.collect()
 
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
