@@ -581,7 +581,16 @@ def _coastline_why(d: dict[str, Any] | None) -> str:
             "through (the shortest path sees the whole map, the field only rho0 about the "
             "boat) and the escape backs out. The paths came to "
             f"{_f(d['summary']['min_clearance_m'], 1)} m of land at the closest; the shortest "
-            f"path keeps {d['clearance_m']:g} m at every bend.")
+            f"path keeps {d['clearance_m']:g} m at every bend." + _unreached(d))
+
+
+def _unreached(d: dict[str, Any]) -> str:
+    bad = [c for s in d["sites"] for c in s["cases"] if not c["success"]]
+    if not bad:
+        return ""
+    return (" Not reached: " + ", ".join(
+        f"{c['scenario']} (stopped after {c['steps']} steps, {c['escapes']} escapes, shortest "
+        f"path {_f(c['optimal_length_m'] / 1e3, 1)} km)" for c in bad) + ".")
 
 
 def _coastline_section(part: dict[str, Any], plots: _Plots) -> list[str]:
@@ -615,7 +624,7 @@ def _coastline_section(part: dict[str, Any], plots: _Plots) -> list[str]:
           _f(max((c["ratio"] for c in x["cases"] if c["success"]), default=None), 3),
           _f(min((c["min_clearance_m"] for c in x["cases"]), default=None), 1, " m"),
           _f(_median([c["compute_s"] for c in x["cases"]]), 1),
-          f"{x['load_s']:.2f} / {x['load_cpu_s']:.2f}", _f(x["map_mb"], 0),
+          f"{x['load_s']:.2f} / {x['load_cpu_s']:.2f}", _f(x["map_mb"], 1),
           _f(x["peak_mb"], 0)] for x in d["sites"]])
     lines += [f"All sites: {s['reached']}/{s['cases']} reached, {s['land_touched']} touched "
               f"land, path ratio median {_f(s['ratio_median'], 3)}, p90 "

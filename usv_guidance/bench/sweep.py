@@ -177,8 +177,9 @@ OPTIONS: dict[str, tuple[Any, ...]] = {
     "escape.boundary_fallback": (True, False),
     "escape.fallback": ("visibility", "boundary"),
     "trap.limit_cycle": (True, False),
-    # The route's A* budget: real coastlines' long ways round need more than random fields.
-    "escape.route_max_expansions": (400, 4000),
+    # The route's A* budget: real coastlines' long ways round need more than random fields
+    # (4000 chosen by this table over 400, the earlier default).
+    "escape.route_max_expansions": (4000, 400),
 }
 
 

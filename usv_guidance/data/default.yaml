@@ -78,8 +78,10 @@ planner:
     revisit_radius_m: 30.0   # a trap this close to an earlier one on the leg is a repeat
     follow_distance_m: 8.0   # boundary-following stand-off, m (tuned on random fields: 1.10 vs 1.13 at 15 m)
     follow_max_steps: 1500   # a boundary follow still running after this many steps has failed
-    route_max_expansions: 400 # visibility route: A* node expansions allowed per route (bounds the tick's time;
-                             # random fields need < 100, so 400 is rarely hit; then boundary following takes over)
+    route_max_expansions: 4000 # visibility route: A* node expansions allowed per route (bounds the search's
+                             # time; random fields need < 100; a real coast's way round a 10 km island needs
+                             # more: at 400 two of 24 coastline pairs fell back to boundary following and
+                             # stopped, at 4000 all were reached, same results elsewhere; docs/benchmarks.md)
   safety:
     enabled: true            # improvement: never command a step whose segment enters an obstacle
     margin_m: 4.0            # keep step segments this far from obstacle boundaries, m: hull radius (1 m)

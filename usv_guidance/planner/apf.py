@@ -96,7 +96,7 @@ class EscapeParams:
     revisit_radius_m: float = field(default=30.0, metadata={"min": 0.0})
     follow_distance_m: float = field(default=8.0, metadata={"min": 0.0, "min_exclusive": True})
     follow_max_steps: int = field(default=1500, metadata={"min": 1})
-    route_max_expansions: int = field(default=400, metadata={"min": 1})
+    route_max_expansions: int = field(default=4000, metadata={"min": 1})
 
 
 @dataclass(frozen=True)
