@@ -137,3 +137,28 @@ def test_the_step_budget_grows_with_a_long_shortest_path() -> None:
     over = coastline.site_scenarios(coastline.SITES[0], obstacles, [long], cfg)[
         0].planner_overrides
     assert over["run"]["max_steps"] == math.ceil(coastline.BUDGET * cfg.run.max_steps)
+
+
+def test_load_times_loads_a_chart_in_fresh_processes(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    import yaml
+
+    from usv_guidance.bench import map_scale
+
+    def tiny(tmp: Path, half_km: float) -> tuple[Path, Path, int]:
+        ring = [[21.5, 60.2], [21.51, 60.2], [21.51, 60.21], [21.5, 60.2]]
+        chart = tmp / "c.geojson"
+        chart.write_text(json.dumps({"type": "FeatureCollection", "features": [
+            {"type": "Feature", "properties": {},
+             "geometry": {"type": "Polygon", "coordinates": [ring]}}]}))
+        scen = tmp / "c.yaml"
+        scen.write_text(yaml.safe_dump({"origin": {"lat": 60.2, "lon": 21.5},
+                                        "charts": ["c.geojson"], "start": [-500.0, -500.0],
+                                        "goal": [-500.0, -400.0], "chart_margin_m": 0}))
+        return scen, chart, 3
+
+    monkeypatch.setattr(map_scale, "_write_chart", tiny)
+    rows = map_scale.load_times(1.0, 2)
+    assert [r["code"] for r in rows] == ["this", "this"]
+    assert all(r["wall_s"] > 0 and r["cpu_s"] >= 0 and r["vertices"] == 3 for r in rows)

@@ -28,7 +28,7 @@ import numpy as np
 from ..geo import GeoOrigin
 
 __all__ = ["SITE", "HALF_WIDTHS_KM", "BASELINE_REF", "gshhg_file", "coast_geojson",
-           "run_map_scale", "bench_part", "resident_mb"]
+           "run_map_scale", "bench_part", "resident_mb", "load_times", "main"]
 
 # The Turku and Aland archipelago: tens of thousands of islands, so every window is real coast.
 SITE = (60.2, 21.5)  # lat, lon
@@ -174,10 +174,10 @@ def resident_mb() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def _spawn(job: dict[str, Any]) -> dict[str, Any]:
+def _spawn(job: dict[str, Any], target: Any = None) -> dict[str, Any]:
     ctx = multiprocessing.get_context("spawn")
     parent, child = ctx.Pipe(duplex=False)
-    p = ctx.Process(target=_child, args=(job, child))
+    p = ctx.Process(target=target or _child, args=(job, child))
     p.start()
     try:
         out = parent.recv() if parent.poll(job["budget_s"] * 3 + 120) else {"failed": "timeout"}
@@ -198,8 +198,6 @@ def run_map_scale(half_widths_km: tuple[float, ...] = HALF_WIDTHS_KM, *,
     Each map is written as a GeoJSON chart with a scenario beside it, then planned in a fresh
     process from ``pairs`` start/goal pairs about 2 km apart.
     """
-    import yaml
-
     from ..scenario import load_scenario
     from ..scenario.charts import read_chart
 
@@ -207,16 +205,7 @@ def run_map_scale(half_widths_km: tuple[float, ...] = HALF_WIDTHS_KM, *,
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         for h in half_widths_km:
-            gj = coast_geojson(lat, lon, h)
-            vertices = sum(len(r) - 1 for f in gj["features"]
-                           for r in f["geometry"]["coordinates"])
-            chart = Path(tmp) / f"coast_{h:g}.geojson"
-            chart.write_text(json.dumps(gj))
-            scen = Path(tmp) / f"coast_{h:g}.yaml"
-            doc = {"origin": {"lat": lat, "lon": lon}, "charts": [chart.name],
-                   "start": [-99_000.0, -99_000.0], "goal": [-99_000.0, -98_000.0],
-                   "chart_margin_m": 0}
-            scen.write_text(yaml.safe_dump(doc))
+            scen, chart, vertices = _write_chart(Path(tmp), h)
             obstacles = load_scenario(scen).obstacles
             reach = min(1500.0, 700.0 * h)
             chosen = _open_water(obstacles, reach, np.random.default_rng(1), 120.0, pairs)
@@ -230,6 +219,63 @@ def run_map_scale(half_widths_km: tuple[float, ...] = HALF_WIDTHS_KM, *,
             rows.append({**base, "code": "new", **_spawn(job)})
             if old_root and vertices <= old_max_vertices:
                 rows.append({**base, "code": "old", **_spawn({**job, "old_root": old_root})})
+    return rows
+
+
+def _write_chart(tmp: Path, half_km: float) -> tuple[Path, Path, int]:
+    """The window as a GeoJSON chart and a scenario naming it (unclipped): their paths and the
+    chart's vertex count."""
+    import yaml
+
+    lat, lon = SITE
+    gj = coast_geojson(lat, lon, half_km)
+    vertices = sum(len(r) - 1 for f in gj["features"] for r in f["geometry"]["coordinates"])
+    chart = tmp / f"coast_{half_km:g}.geojson"
+    chart.write_text(json.dumps(gj))
+    scen = tmp / f"coast_{half_km:g}.yaml"
+    doc = {"origin": {"lat": lat, "lon": lon}, "charts": [chart.name],
+           "start": [-99_000.0, -99_000.0], "goal": [-99_000.0, -98_000.0], "chart_margin_m": 0}
+    scen.write_text(yaml.safe_dump(doc))
+    return scen, chart, vertices
+
+
+def _load_child(job: dict[str, Any], conn: Any) -> None:
+    """Load one chart scenario in a fresh process and build its grid: wall and CPU seconds."""
+    import sys
+
+    if job["old_root"]:
+        for name in [m for m in sys.modules if m.startswith("usv_guidance")]:
+            del sys.modules[name]
+        sys.path.insert(0, job["old_root"])
+    from usv_guidance.scenario import load_scenario
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    obstacles = load_scenario(job["scenario"]).obstacles
+    obstacles.polygons_near(np.zeros(2), 0.0)  # the grid, which the first step would build
+    conn.send({"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0})
+
+
+def load_times(half_km: float = 85.0, repeat: int = 5, *, ref: str | None = None,
+               repo: Path | None = None) -> list[dict[str, Any]]:
+    """Chart load (read, convert, cut, index) of one window, ``repeat`` times, each in a fresh
+    process; with ``ref``, the package at that git ref too, alternating, so both see the same
+    machine load. One row per load: code (``this`` or the ref), wall_s, cpu_s."""
+    rows: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        scen, _, vertices = _write_chart(Path(tmp), half_km)
+        old = None
+        if ref:
+            (Path(tmp) / "ref").mkdir()
+            old = _baseline_checkout(repo or Path(__file__).resolve().parents[2], ref,
+                                     Path(tmp) / "ref")
+            if old is None:
+                raise ValueError(f"cannot check out {ref!r} with git")
+        codes = [("this", None)] + ([(ref, old)] if old else [])
+        for _ in range(repeat):
+            for code, root in codes:
+                job = {"scenario": str(scen), "old_root": root, "budget_s": 60.0}
+                rows.append({"code": code, "vertices": vertices,
+                             **_spawn(job, target=_load_child)})
     return rows
 
 
@@ -258,3 +304,30 @@ def bench_part(*, quick: bool = False, repo: Path | None = None) -> dict[str, An
         rows = run_map_scale(widths, old_root=old, old_max_vertices=5_000 if quick else 60_000,
                              pairs=3 if quick else 6, max_steps=1500)
     return {"site": list(SITE), "baseline": BASELINE_REF if old else None, "rows": rows}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m usv_guidance.bench.map_scale [--half-km 85] [--repeat 5] [--ref main]``:
+    chart load times of one window, this code against a git ref, as a markdown table."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m usv_guidance.bench.map_scale")
+    ap.add_argument("--half-km", type=float, default=85.0)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--ref", default=None, help="a git ref to compare with (e.g. main)")
+    args = ap.parse_args(argv)
+    try:
+        gshhg_file()
+        rows = load_times(args.half_km, args.repeat, ref=args.ref)
+    except (ModuleNotFoundError, ValueError) as exc:
+        print(f"map_scale: {exc}")
+        return 2
+    print("| code | vertices | wall s | CPU s |\n|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['code']} | {r['vertices']} | {r.get('wall_s', math.nan):.2f} | "
+              f"{r.get('cpu_s', math.nan):.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
