@@ -21,6 +21,7 @@ from ..config import Config
 from ..errors import ConfigError
 from ..guidance.backends import BACKENDS as _BACKEND_MODULES
 from ..guidance.backends import backend_class
+from ..guidance.backends.base import LinkOptions
 from ..guidance.backends.mavsdk import mavsdk_url
 from ..guidance.events import Event, EventLog, RunPaths, new_run_paths
 from ..guidance.service import GuidanceService, RunReport
@@ -29,7 +30,6 @@ from ..mavlink.codec import load_signing_key
 from ..mavlink.connection import Endpoint, Transport, parse_endpoint
 from ..mavlink.tlog import TlogWriter
 from ..planner.apf import PLANNERS
-from ..planner.obstacles import Obstacles
 from ..scenario import Scenario, load_mission, mission_from_scenario
 from ..scenario.mission import Mission
 from ..schema import replace_nested
@@ -167,16 +167,7 @@ class Companion:
             options["transport"] = self._transport
         self.backend = backend_class(s.backend)(
             s.endpoint if s.endpoint is not None else parse_endpoint("udpin:127.0.0.1:0"),
-            clock=clock,
-            autopilot=(cfg.autopilot_sysid, cfg.autopilot_compid),
-            source=(cfg.source_sysid, cfg.source_compid),
-            signing_key=s.signing_key,
-            signing_required=cfg.signing_required,
-            command_timeout_s=cfg.command_timeout_s,
-            command_retries=cfg.command_retries,
-            connect_timeout_s=cfg.connect_timeout_s,
-            **options,
-        )
+            clock=clock, options=LinkOptions.from_service(cfg, s.signing_key), **options)
         await self._stack.enter_async_context(self.backend)
         events = self._open_logs()
         self.service = GuidanceService(
@@ -225,9 +216,8 @@ class Companion:
         exclusions and the obstacles of these scenario or mission files; their start and goals
         are ignored). ``arm`` / ``auto``: arm and select AUTO first. The figures are in the
         report's ``assist``."""
-        extra = Obstacles()
-        for m in obstacles:
-            extra = extra.merged(as_mission(m).obstacles)
+        # moved into the EKF's frame by the service, once it knows the origin
+        extra = [as_mission(m) for m in obstacles]
         return await self._service.assist(obstacles=extra, arm=arm, auto=auto)
 
     def events(self) -> AsyncIterator[Event]:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import asyncio
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 from ..errors import LinkError, UsvGuidanceError
@@ -37,6 +37,7 @@ TRUTH_INTERVAL_US = 50_000
 _SIMSTATE = mavlink.MAVLINK_MSG_ID_SIMSTATE
 _SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
 _SET_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+_REASK_S = 5.0  # wall seconds between repeats of the SIMSTATE interval request
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 # Our own ids on the truth link: not the service's, so ArduPilot routes no reply of its to us.
 TRUTH_SOURCE = (1, 192)
@@ -122,17 +123,33 @@ async def _open(url: str, timeout_s: float) -> Transport:
 async def follow_simstate(url: str, truth: SimstateTruth, *,
                           autopilot: tuple[int, int] = (1, 1),
                           on_message: Callable[[SimstateTruth], None] | None = None,
-                          connect_timeout_s: float = 10.0) -> None:
+                          connect_timeout_s: float = 10.0,
+                          before: Callable[[Transport, MavlinkCodec], Awaitable[None]]
+                          | None = None) -> None:
     """Open ``url``, ask the autopilot for SIMSTATE and feed ``truth`` until cancelled.
 
-    ``on_message(truth)`` runs after every message (the replay's sim-time budget). Raises
-    :class:`TruthLinkError` if the link does not open or the request is refused."""
+    ``on_message(truth)`` runs after every message (the replay's sim-time budget);
+    ``before(transport, codec)`` once the link is open, first (a ground station's work on this
+    link, e.g. uploading the operator's mission: SERIAL1 opens only once SERIAL0 has the
+    service). Raises :class:`TruthLinkError` if the link does not open or the request is
+    refused."""
     transport = await _open(url, connect_timeout_s)
     codec = MavlinkCodec(*TRUTH_SOURCE)
     try:
-        transport.send(interval_requests(codec, autopilot))
+        if before is not None:
+            await before(transport, codec)
+        request = interval_requests(codec, autopilot)
+        transport.send(request)
+        asked = time.monotonic()
         while True:
-            for msg in codec.receive_data(await transport.recv()):
+            data = await transport.recv()
+            if time.monotonic() - asked > _REASK_S:
+                # Asked again now and then: a request taken while Rover is still booting can
+                # be undone when its stream rates are set up (one real run got SIMSTATE at
+                # 1 Hz for the whole flight).
+                transport.send(request)
+                asked = time.monotonic()
+            for msg in codec.receive_data(data):
                 if (msg.get_type() == "COMMAND_ACK" and msg.command == _SET_INTERVAL
                         and msg.result != mavlink.MAV_RESULT_ACCEPTED):
                     raise TruthLinkError(f"truth link {url}: SET_MESSAGE_INTERVAL refused "

@@ -28,7 +28,8 @@ from ..guidance.events import json_safe
 __all__ = ["PARTS", "machine_info", "git_state", "save_part", "load_parts", "write_report",
            "goals", "jsonable"]
 
-PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "coastline")
+PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "assist",
+         "coastline")
 
 
 # ---------------------------------------------------------------------- data in and out
@@ -248,6 +249,8 @@ def write_report(out: Path, bench_dir: Path) -> Path:
         lines += _encounter_section(parts["encounters"])
     if "map-scale" in parts:
         lines += _map_scale_section(parts["map-scale"], plots)
+    if "assist" in parts:
+        lines += _assist_section(parts["assist"])
     if "coastline" in parts:
         lines += _coastline_section(parts["coastline"], plots)
     lines += _closing(parts, gl)
@@ -690,7 +693,8 @@ def _loop_section(part: dict[str, Any], plots: _Plots) -> list[str]:
 
 
 def _real_section(real: dict[str, Any] | None) -> list[str]:
-    """The paper's cases on ArduPilot's real SITL, the mock's row beside each (mock / real)."""
+    """Every shipped scenario on ArduPilot's real SITL, the mock's row beside each
+    (mock / real)."""
     if real is None:  # results saved before the real autopilot was benched
         return []
     lines = ["**On the real autopilot**: ArduPilot's Rover SITL (motorboat), flown as "
@@ -698,24 +702,35 @@ def _real_section(real: dict[str, Any] | None) -> list[str]:
     if real.get("missing"):
         return lines + [f"Not measured: {real['missing']}.", ""]
     lines[0] += (f" It boots at the case's start facing the first goal, at speedup "
-                 f"{real['speedup']:g}; the service connects at once (connect timeout "
+                 f"{real['speedup']:g}; the service connects at once, with no wait for the boot "
+                 "(it follows the autopilot's own readiness; connect timeout "
                  f"{real['connect_timeout_s']:g} s, for the boot) and the truth is the "
                  "simulator's own state (SIMSTATE on a link of its own), judged with the "
                  "mock's hull radius and swept-hull rule. Each cell: mock / real.")
     rows = []
     for r in real["cases"]:
         m = r.get("mock") or {}
+        note = r.get("note") or ""
         if "error" in r:
             rows.append([f"`{r['scenario']}`", f"{_f(m.get('reached'))} / failed: {r['error']}",
-                         "", "", "", ""])
+                         "", "", "", "", "", note])
             continue
         rows.append([f"`{r['scenario']}`", f"{_f(m.get('reached'))} / {_f(r['reached'])}",
                      f"{m.get('collisions', '–')} / {r['collisions']}",
+                     f"{_f(m.get('min_clearance_m'), 1, ' m')} / "
+                     f"{_f(r.get('min_clearance_m'), 1, ' m')}",
                      f"{_f(m.get('sim_s'), 0, ' s')} / {_f(r['sim_s'], 0, ' s')}",
                      f"{_f(m.get('path_length_m'), 0, ' m')} / {_f(r['path_length_m'], 0, ' m')}",
-                     f"{_f(m.get('final_error_m'), 1, ' m')} / {_f(r['final_error_m'], 1, ' m')}"])
-    return lines + _table(["scenario", "reached", "hull contacts", "sim time", "path length",
-                           "final error"], rows)
+                     f"{_f(m.get('final_error_m'), 1, ' m')} / {_f(r['final_error_m'], 1, ' m')}",
+                     note])
+    lines += _table(["scenario", "reached", "hull contacts", "min clearance", "sim time",
+                     "path length", "final error", "note"], rows)
+    return lines + ["Real sim time counts the boot (Rover arms in GUIDED about 45 s in); the "
+                    "mock is ready at once. *Min clearance*: the truth track's closest approach "
+                    "to an obstacle's edge (the hull centre; the safety margin is the planner's "
+                    "4 m). Real SITL cannot fly a scenario's vessels (its AIS simulator, "
+                    "`SIM_AIS`, draws random vessels that never move), so a case with traffic "
+                    "is flown on it without the traffic, as its note says.", ""]
 
 
 # ---------------------------------------------------------------------- sweep
@@ -817,6 +832,40 @@ def _encounter_section(part: dict[str, Any]) -> list[str]:
             e["method"], "", *summary_lines(e["rows"]),
             "Per case: `docs/bench/encounters.json` (or `python -m "
             "usv_guidance.bench.encounters` for the markdown table).", ""]
+
+
+# ---------------------------------------------------------------------- AUTO-assist
+def _assist_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
+    out = []
+    for r in rows:
+        if "error" in r:
+            out.append([f"`{r['mission']}`", f"failed: {r['error']}", *[""] * 7])
+            continue
+        out.append([f"`{r['mission']}`", _f(r["reached"]), str(r["hull_contacts"]),
+                    _pct(r["guided_share"]), str(r["takeovers"]), str(r["handbacks"]),
+                    _f(r["least_clearance_m"], 1, " m"),
+                    f"{_f(r['distance_m'], 0, ' m')} / {_f(r['baseline_m'], 0, ' m')}",
+                    _pct(r["extra_distance"])])
+    return out
+
+
+def _assist_section(part: dict[str, Any]) -> list[str]:
+    a = part["data"]
+    header = ["mission", "reached", "hull contacts", "GUIDED share", "take-overs",
+              "hand-backs", "least hull clearance", "distance / plain AUTO", "extra distance"]
+    lines = ["## AUTO-assist", "", a["method"], ""]
+    lines += _table(["mission", "waypoints", "obstacles", "track length", "DO_CHANGE_SPEED",
+                     "RTL at the end"],
+                    [[f"`{m['name']}`", str(m["waypoints"]), str(m["obstacles"]),
+                      _f(m["length_m"], 0, " m"), _f(m["speed"], 1, " m/s"), _f(m["rtl"])]
+                     for m in a["missions"]])
+    lines += ["**On the mock**:", ""] + _table(header, _assist_rows(a["rows"]))
+    real = a["real"]
+    if real.get("missing"):
+        return lines + [f"**On the real autopilot**: not measured: {real['missing']}.", ""]
+    lines += [f"**On the real autopilot** (ArduPilot Rover SITL, motorboat, speedup "
+              f"{real['speedup']:g}; truth from SIMSTATE):", ""]
+    return lines + _table(header, _assist_rows(real["rows"]))
 
 
 def _closing(parts: dict[str, dict[str, Any]], gl: list[Goal]) -> list[str]:

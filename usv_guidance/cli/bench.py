@@ -5,10 +5,12 @@ Parts: ``quality`` (every planner over the paper cases, the trap set and the ran
 (the service flying the mock SITL), ``sweep`` (parameter sensitivity), ``encounters`` (the
 Imazu cases and random traffic, the rules of the road against plain repulsion), ``map-scale``
 (planner cost on real coastline charts of growing size, against the code before charts),
-``coastline`` (real harbours and archipelagos: start/goal pairs across land against the
-shortest path at the safety margin); ``all`` is every part. ``fidelity`` (never part of
-``all``: it needs ArduPilot's SITL) flies the same manoeuvres on the mock and on the real
-Rover motorboat SITL and writes ``docs/fidelity.md``.
+``assist`` (AUTO-assist: operator missions in AUTO, the service steering round obstacles, on
+the mock and, with ``--sitl``, on the real SITL), ``coastline`` (real harbours and
+archipelagos: start/goal pairs across land against the shortest path at the safety margin);
+``all`` is every part. ``fidelity`` (never part of ``all``: it needs ArduPilot's SITL) flies
+the same manoeuvres on the mock and on the real Rover motorboat SITL and writes
+``docs/fidelity.md``.
 Each part saves its results as JSON under ``<out dir>/bench/`` and the report is rendered from
 every part saved there, so running one part refreshes only its section. ``--quick`` runs small
 suites (1-2 minutes in all). ``--executor dask[:ADDRESS]`` runs the quality and sweep jobs on a
@@ -30,7 +32,8 @@ from ..planner.apf import PLANNERS
 
 __all__ = ["register", "main"]
 
-_PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "coastline")
+_PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "assist",
+          "coastline")
 _REPO = Path(__file__).resolve().parents[2]
 
 
@@ -52,8 +55,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, default=None, help="config file (default: packaged)")
     p.add_argument("--sitl", type=Path, default=None, metavar="PATH",
                    help="ArduPilot's real SITL, its start-boat or folder (default: "
-                   "$USV_GUIDANCE_ARDUPILOT_SITL): closed loop also flies the paper's cases on it "
-                   "(none: skipped with a note); fidelity needs it")
+                   "$USV_GUIDANCE_ARDUPILOT_SITL): closed loop also flies the paper's cases on it, "
+                   "assist its missions (none: skipped with a note); fidelity needs it")
     p.add_argument("--workers", type=int, default=None,
                    help="processes for quality and sweep (default: every core)")
     p.add_argument("--executor", default="process", metavar="EXECUTOR",
@@ -134,6 +137,10 @@ def _run_part(part: str, config: Any, args: argparse.Namespace, mapper: Any,
     if part == "map-scale":
         from ..bench import map_scale
         return map_scale.bench_part(quick=args.quick, repo=_REPO)
+    if part == "assist":
+        from ..bench import assist
+        return assist.bench_part(config, quick=args.quick, sitl=args.sitl,
+                                 progress=lambda s: print(f"  flying {s}", flush=True))
     if part == "coastline":
         from ..bench import coastline
         return coastline.bench_part(config.planner, quick=args.quick, workers=args.workers)

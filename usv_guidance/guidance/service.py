@@ -49,7 +49,7 @@ import logging
 import math
 import time
 from collections import deque
-from collections.abc import AsyncIterator, Awaitable, Callable, Iterable
+from collections.abc import AsyncIterator, Awaitable, Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -68,7 +68,8 @@ from . import supervisor as sv
 from .assist import AssistRules
 from .assisting import assist_mission
 from .backends.base import Setpoint, VehicleBackend, bearing_deg
-from .events import Event, EventLog, json_safe
+from .events import Event, EventLog, json_safe, obstacle_shapes
+from .pacing import StepPacer
 from .readiness import arm_backoff, readiness
 from .setpoint import geofence, make_setpoint, pace, safe_carrot
 from .traffic import Traffic, announce
@@ -185,9 +186,8 @@ class RunReport:
                          escapes=self.escapes, events=list(self.events), records=self.records)
 
 
-# A boat slower than this fraction of its cruise speed still gets a planner step per the time
-# one step takes at that speed, so a stall is seen by the trap test.
-_STALL_FRACTION = 0.5
+# While the EKF origin is awaited, GPS_GLOBAL_ORIGIN is asked for again this often (s).
+_ORIGIN_ASK_S = 2.5
 _SUBSCRIBER_QUEUE = 10_000  # events kept for a slow events() consumer before the oldest go
 
 
@@ -349,10 +349,12 @@ class GuidanceService:
         return await self._flight(self._fly(mission, arm=arm, set_guided=set_guided,
                                             planner_config=planner_config))
 
-    async def assist(self, *, obstacles: Obstacles | None = None, arm: bool = False,
-                     auto: bool = False, planner_config: Any = None) -> RunReport:
+    async def assist(self, *, obstacles: Obstacles | Sequence[Mission] | None = None,
+                     arm: bool = False, auto: bool = False, planner_config: Any = None
+                     ) -> RunReport:
         """AUTO-assist the autopilot's current mission to its end (:mod:`.assisting`):
-        ``obstacles`` beside the autopilot's fence; ``arm``/``auto``: arm / select AUTO first
+        ``obstacles`` beside the autopilot's fence (missions: theirs, moved into the EKF's
+        frame); ``arm``/``auto``: arm / select AUTO first
         (else wait for the operator). Outcome "reached" at the mission's last item, "aborted"
         when a pilot changed the mode; the figures in ``report.assist``."""
         if not self._tasks:
@@ -399,8 +401,8 @@ class GuidanceService:
         finally:
             self._subscribers.remove(q)
 
-    async def run(self, *, assist: bool = False, obstacles: Obstacles | None = None
-                  ) -> RunReport:
+    async def run(self, *, assist: bool = False,
+                  obstacles: Obstacles | Sequence[Mission] | None = None) -> RunReport:
         """Connect, fly (see the module docstring), close; the report of the whole run.
         ``assist``: AUTO-assist the autopilot's mission instead, each time the operator
         selects AUTO (once when ``one_shot``), with ``obstacles`` beside its fence."""
@@ -425,6 +427,9 @@ class GuidanceService:
         try:
             async with asyncio.timeout(self.config.shutdown_timeout_s):
                 await self._end_flying()
+                # The receive loop runs on (the tracker, the counters) but records nothing more:
+                # ``stop`` is the run's last record even when a heartbeat lands after it.
+                self.backend.on_change = None
                 self._record("stop", outcome=self.report.outcome, reason=self.report.reason,
                              setpoints_sent=self.report.setpoints_sent,
                              counters=self.backend.counters())
@@ -613,7 +618,7 @@ class GuidanceService:
             await self._wait_for(lambda s: not s.guided, 0.0, "")
             self.mission = None
 
-    async def _assisted(self, obstacles: Obstacles | None) -> None:
+    async def _assisted(self, obstacles: Obstacles | Sequence[Mission] | None) -> None:
         """What run(assist=True) does: assist each mission the operator starts in AUTO."""
         while True:
             await self.assist(obstacles=obstacles, arm=self.arm)
@@ -702,8 +707,16 @@ class GuidanceService:
         if not readiness(self.backend.state).origin:
             self._record("waiting_origin", waiting_for=list(readiness(
                 self.backend.state).waiting_for()))
-        await self._wait_for(lambda s: readiness(s).origin, self._boot_timeout(),
-                             "the autopilot's EKF origin is unknown")
+        timeout = self._boot_timeout()
+        deadline = self.clock.now() + timeout if timeout > 0 else math.inf
+        # The one request of request_telemetry, or its answer, may be lost on a bad link: ask
+        # again in the same task (no command of ours waits for an ACK beside it).
+        while not readiness(self.backend.state).origin:
+            left = deadline - self.clock.now()
+            if left <= 0:
+                raise CommandRejected("wait", "TIMEOUT", "the autopilot's EKF origin is unknown")
+            if not await self._until(lambda s: readiness(s).origin, min(_ORIGIN_ASK_S, left)):
+                await self.backend.request_origin()
         origin = self.backend.state.origin
         assert origin is not None
         return origin
@@ -733,31 +746,21 @@ class GuidanceService:
         self._record("mission_start", mission=mission.name, legs=len(mission.goals),
                      planner=self.planner_name, goals=mission.goals,
                      obstacles=len(self._obstacles),
-                     obstacle_shapes=_shapes(self._obstacles))
+                     obstacle_shapes=obstacle_shapes(self._obstacles))
         self._say(f"usv-guidance: mission {mission.name}, {len(mission.goals)} leg(s)")
         await self._ticks(planner, mission, pcfg)
 
     async def _ticks(self, planner: Any, mission: Mission, pcfg: Any) -> None:
-        """One planner step each time the boat has covered the planner's ``step_m``.
-
-        The planner's trap test compares the displacement over its last few steps with the
-        step length, so it must see positions sampled a step apart, as in its kinematic runs:
-        sampled at every 0.1 s telemetry message it would take a boat circling in a minimum for
-        one moving straight. A step is also taken when the time for one step at half the
-        commanded speed has passed (a stalled boat is trapped, not ignored), and at once when
-        the boat is within the goal tolerance.
-        """
-        step_m = float(pcfg.step_m)
+        """One planner step each time the boat has covered the planner's ``step_m``
+        (:class:`StepPacer`), at once when it is within the goal tolerance."""
         tolerance = float(pcfg.goal_tolerance_m)
+        pacer = StepPacer(float(pcfg.step_m))
         leg = 0
         # Plan first on a position received after the mission started: the one held over from
         # the start-up sequence (GUIDED, arming) is up to a telemetry interval old, and a tick
         # planned from it would send its setpoint that late after the fix it steers from.
         self._position.clear()
         last_seq = self.backend.state.position_seq
-        last_pos: np.ndarray | None = None
-        travelled = 0.0
-        last_tick = -math.inf
         while True:
             await self._position.wait()
             self._position.clear()
@@ -768,25 +771,10 @@ class GuidanceService:
                 continue
             last_seq = s.position_seq
             pos = s.position_ned
-            if last_pos is not None:
-                travelled += float(np.hypot(*(pos - last_pos)))
-            last_pos = pos
-            now = self.clock.now()
-            max_interval = step_m / (_STALL_FRACTION * self._speed_cmd)
             near_goal = float(np.hypot(*(mission.goals[leg] - pos))) <= tolerance
-            if not (travelled >= step_m or now - last_tick >= max_interval or near_goal):
+            if not pacer.due(pos, self.clock.now(), self._speed_cmd, near_goal):
                 continue
-            travelled, last_tick = 0.0, now
-            args = (pos,)
-            kw = {"heading": s.heading_deg, "speed": s.speed_m_s, "t": s.time_boot_s,
-                  "step_m": step_m}
-            # On a chart an escape search takes tens of ms: off the loop, so heartbeats and
-            # setpoints keep their cadence. Small maps step inline (microseconds, and
-            # deterministic under a simulated clock).
-            step = (await asyncio.to_thread(planner.step, *args, **kw)
-                    if self._obstacles.indexed else planner.step(*args, **kw))
-            for ev in step.events:
-                self._escape_event(ev, s, leg)
+            step = await self.plan_step(planner, s, mission.goals[leg], leg, pcfg)
             if step.reached:
                 leg += 1
                 self.report.legs_reached = leg
@@ -795,13 +783,32 @@ class GuidanceService:
                     await self._feed(sv.MissionCompleted(leg, self.clock.now() - self._start_time))
                     return
                 planner.set_goal(mission.goals[leg])
-                last_tick = -math.inf  # plan the next leg at once
-                continue
-            sp = self._make_setpoint(pos, step, mission.goals[leg], s.heading_deg, pcfg)
-            self.timings.planned(sp)
-            self._set_target(sp)
-            if self._target is not None and self.streaming:
-                self._pace(pos)
+                pacer.now()  # plan the next leg at once
+
+    async def plan_step(self, planner: Any, s: VehicleState, goal: np.ndarray, leg: int,
+                        pcfg: Any) -> Any:
+        """One planner tick from the boat's state ``s`` toward ``goal``: the step (its escape
+        events recorded against ``leg``) and, unless it reached the goal, its setpoint made the
+        streamed target, with the pace near obstacles. The seam every steering loop uses (the
+        missions here, AUTO-assist's take-overs)."""
+        pos = s.position_ned
+        kw = {"heading": s.heading_deg, "speed": s.speed_m_s, "t": s.time_boot_s,
+              "step_m": float(pcfg.step_m)}
+        # On a chart an escape search takes tens of ms: off the loop, so heartbeats and
+        # setpoints keep their cadence. Small maps step inline (microseconds, and
+        # deterministic under a simulated clock).
+        step = (await asyncio.to_thread(planner.step, pos, **kw)
+                if self._obstacles.indexed else planner.step(pos, **kw))
+        for ev in step.events:
+            self._escape_event(ev, s, leg)
+        if step.reached:
+            return step
+        sp = self._make_setpoint(pos, step, goal, s.heading_deg, pcfg)
+        self.timings.planned(sp)
+        self._set_target(sp)
+        if self._target is not None and self.streaming:
+            self._pace(pos)
+        return step
 
     def _make_setpoint(self, pos: np.ndarray, step: Any, goal: np.ndarray,
                        heading_deg: float | None = None, pcfg: Any = None) -> Setpoint | None:
@@ -988,14 +995,3 @@ def _offer(q: asyncio.Queue[Event | None], item: Event | None) -> None:
     if q.full():
         q.get_nowait()
     q.put_nowait(item)
-
-
-_MAX_LOGGED_VERTICES = 20_000  # a bigger chart is named by its file, not copied into the log
-
-
-def _shapes(obs: Any) -> list[dict[str, Any]] | None:
-    """The obstacles as scenario entries (``{center, radius}``, ``{polygon}``) for the log."""
-    if sum(len(p) for p in obs.polygons) > _MAX_LOGGED_VERTICES:
-        return None
-    return ([{"center": c, "radius": r} for c, r in zip(obs.centers, obs.radii, strict=True)]
-            + [{"polygon": p} for p in obs.polygons])
