@@ -28,7 +28,8 @@ from ..guidance.events import json_safe
 __all__ = ["PARTS", "machine_info", "git_state", "save_part", "load_parts", "write_report",
            "goals", "jsonable"]
 
-PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "assist")
+PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "assist",
+         "coastline")
 
 
 # ---------------------------------------------------------------------- data in and out
@@ -143,6 +144,7 @@ def goals(parts: dict[str, dict[str, Any]]) -> list[Goal]:
     out += _quality_goals(q)
     out += _speed_goals(s)
     out += _loop_goals(c)
+    out += _coastline_goals(parts.get("coastline", {}).get("data"))
     return out
 
 
@@ -249,6 +251,8 @@ def write_report(out: Path, bench_dir: Path) -> Path:
         lines += _map_scale_section(parts["map-scale"], plots)
     if "assist" in parts:
         lines += _assist_section(parts["assist"])
+    if "coastline" in parts:
+        lines += _coastline_section(parts["coastline"], plots)
     lines += _closing(parts, gl)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(out.suffix + ".tmp")
@@ -504,15 +508,18 @@ def _map_scale_section(part: dict[str, Any], plots: _Plots) -> list[str]:
               "loaded as scenarios (read, convert, cut into pieces); `improved` flies start/goal "
               "pairs about 2-3 km apart in open water across the centre, one fresh process per "
               "map. Step times are CPU time of `Planner.step` (the machine is shared), apart "
-              "from the steps that ran an escape search (\"search\"). *map MB*: peak "
-              "resident memory minus the process's own before loading. *old*: the code "
+              "from the steps that ran an escape search (\"search\"). *load*: wall / CPU seconds "
+              "of loading the scenario with its chart. *map MB*: the resident memory the "
+              "loaded map adds (RSS after loading minus RSS just before, /proc/self/statm); "
+              "*peak MB*: the process's high-water mark over load and planning (ru_maxrss, "
+              "with the interpreter and its imports). *old*: the code "
               f"before charts (`{m['baseline'] or 'not available'}`) on the same land as plain "
               "polygons, up to where it stops being practical.", ""]
     lines += _table(
         ["half-width", "vertices", "code", "polygons", "load", "steps", "median", "p99",
          "searches", "search max", "reached", "map MB", "peak MB"],
         [[f"{r['half_width_km']:g} km", str(r["vertices"]), r["code"], str(r.get("pieces", "")),
-          _f(r.get("load_s"), 2, " s"), str(r.get("steps", "")),
+          _load(r), str(r.get("steps", "")),
           _f(r.get("step_median_ms"), 3, " ms"), _f(r.get("step_p99_ms"), 2, " ms"),
           str(r.get("searches", "")), _f(r.get("search_max_ms"), 1, " ms"),
           str(r.get("reached", r.get("failed", ""))), _f(r.get("map_mb"), 0),
@@ -520,6 +527,12 @@ def _map_scale_section(part: dict[str, Any], plots: _Plots) -> list[str]:
     lines += plots.add("map_scale.png", "Planner cost against chart size (real coastline)",
                        lambda ax: _plot_map_scale(ax, m["rows"]), size=(10.0, 4.0), ncols=2)
     return lines
+
+
+def _load(r: dict[str, Any]) -> str:
+    if r.get("load_cpu_s") is None:
+        return _f(r.get("load_s"), 2, " s")
+    return f"{r['load_s']:.2f} / {r['load_cpu_s']:.2f} s"
 
 
 def _plot_map_scale(axes: Any, rows: list[dict[str, Any]]) -> None:
@@ -537,6 +550,101 @@ def _plot_map_scale(axes: Any, rows: list[dict[str, Any]]) -> None:
         ax.set_xlabel("chart vertices")
         ax.set_ylabel(unit)
         ax.legend(fontsize=7)
+
+
+# ---------------------------------------------------------------------- coastline
+_COAST_GOAL = "coastline: 100 % reached, no land touched, median path <= 1.05 x shortest"
+
+
+def _coastline_goals(d: dict[str, Any] | None) -> list[Goal]:
+    if d is None or "skipped" in d:
+        return [Goal(_COAST_GOAL, "", "not run" if d is None else d["skipped"], None, "")]
+    s = d["summary"]
+    met = s["success_rate"] == 1.0 and s["land_touched"] == 0 and s["ratio_median"] <= 1.05
+    gaps = [f"{s['cases'] - s['reached']} not reached" if s["reached"] < s["cases"] else "",
+            f"{s['land_touched']} touched land" if s["land_touched"] else "",
+            f"median {_pct(s['ratio_median'] - 1.05)} over" if s["ratio_median"] > 1.05 else ""]
+    return [Goal(_COAST_GOAL, "100 %, 0, <= 1.05",
+                 f"{s['reached']}/{s['cases']} reached, {s['land_touched']} touched land, "
+                 f"median {_f(s['ratio_median'], 3)}", met, "; ".join(g for g in gaps if g))]
+
+
+def _coastline_why(d: dict[str, Any] | None) -> str:
+    """Where the length goes: escapes (route choice) against the stand-off of free runs."""
+    if not d or "sites" not in d:
+        return ""
+    ok = [c for s in d["sites"] for c in s["cases"] if c["success"]]
+    esc = [c["ratio"] for c in ok if c["escapes"]]
+    free = [c["ratio"] for c in ok if not c["escapes"]]
+    med = (lambda v: _f(float(np.median(v)), 3) if v else "–")  # noqa: E731
+    return (f"The {len(esc)} reached pairs that needed an escape have a median ratio "
+            f"{med(esc)}, the {len(free)} without one {med(free)}: where the field alone "
+            "steers, the APF's stand-off (repulsion out to rho0) costs that little; the length "
+            "is lost where the field leads the boat into a channel or bay that does not go "
+            "through (the shortest path sees the whole map, the field only rho0 about the "
+            "boat) and the escape backs out. The paths came to "
+            f"{_f(d['summary']['min_clearance_m'], 1)} m of land at the closest; the shortest "
+            f"path keeps {d['clearance_m']:g} m at every bend." + _unreached(d))
+
+
+def _unreached(d: dict[str, Any]) -> str:
+    bad = [c for s in d["sites"] for c in s["cases"] if not c["success"]]
+    if not bad:
+        return ""
+    return (" Not reached: " + ", ".join(
+        f"{c['scenario']} (stopped after {c['steps']} steps, {c['escapes']} escapes, shortest "
+        f"path {_f(c['optimal_length_m'] / 1e3, 1)} km)" for c in bad) + ".")
+
+
+def _coastline_section(part: dict[str, Any], plots: _Plots) -> list[str]:
+    d = part["data"]
+    lines = ["## Real coastlines", ""]
+    if "skipped" in d:
+        return lines + [f"*Skipped: {d['skipped']}.*", ""]
+    s = d["summary"]
+    lines += [f"Real harbours and archipelagos, GSHHG full resolution (the land within a "
+              "square window about each site, cut into the planner's pieces as a chart is). "
+              f"Start/goal pairs are drawn from a seeded generator (seed {d['seed']}): both "
+              f"ends in open water, at least {d['clear_m']:g} m from land, at least half the "
+              "window apart, their straight line crossing land, and a shortest path that stays "
+              "in the window. *shortest*: the visibility-graph shortest path at the planner's "
+              f"safety margin ({d['clearance_m']:g} m from land; `bench/optimal.py`), the "
+              "yardstick of the quality suites. *ratio*: the planner's path over it. "
+              "*touched*: path segments entering land. *load*: GSHHG window read, converted "
+              "and cut (wall / CPU). *map MB*: resident memory after loading the map minus "
+              "before (/proc/self/statm); *peak MB*: the site's process high-water mark "
+              "(ru_maxrss; each site runs in a fresh process, so this includes the "
+              "interpreter and its imports).", ""]
+    lines += _table(
+        ["site", "window", "vertices", "pieces", "pairs", "reached", "touched", "ratio median",
+         "ratio max", "min clearance", "plan s (median)", "load s wall / CPU", "map MB",
+         "peak MB"],
+        [[f"{x['name']}: {x['what']}", f"{2 * x['half_km']:g} km", str(x["vertices"]),
+          str(x["pieces"]), str(len(x["cases"])),
+          f"{sum(c['success'] for c in x['cases'])}/{len(x['cases'])}",
+          str(sum(c["collisions"] > 0 for c in x["cases"])),
+          _f(_median([c["ratio"] for c in x["cases"] if c["success"]]), 3),
+          _f(max((c["ratio"] for c in x["cases"] if c["success"]), default=None), 3),
+          _f(min((c["min_clearance_m"] for c in x["cases"]), default=None), 1, " m"),
+          _f(_median([c["compute_s"] for c in x["cases"]]), 1),
+          f"{x['load_s']:.2f} / {x['load_cpu_s']:.2f}", _f(x["map_mb"], 1),
+          _f(x["peak_mb"], 0)] for x in d["sites"]])
+    lines += [f"All sites: {s['reached']}/{s['cases']} reached, {s['land_touched']} touched "
+              f"land, path ratio median {_f(s['ratio_median'], 3)}, p90 "
+              f"{_f(s['ratio_p90'], 3)}, max {_f(s['ratio_max'], 3)}; smallest clearance "
+              f"{_f(s['min_clearance_m'], 1)} m.", ""]
+    lines += _table(
+        ["case", "straight", "shortest", "path", "ratio", "escapes", "steps", "plan s"],
+        [[c["scenario"], _f(p["straight_m"], 0, " m"), _f(c["optimal_length_m"], 0, " m"),
+          _f(c["path_length_m"], 0, " m"), _f(c["ratio"], 3), str(c["escapes"]),
+          str(c["steps"]), _f(c["compute_s"], 1)]
+         for x in d["sites"] for p, c in zip(x["pairs"], x["cases"], strict=True)])
+    return lines
+
+
+def _median(values: Sequence[Any]) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.median(v)) if v else None
 
 
 # ---------------------------------------------------------------------- closed loop
@@ -662,7 +770,36 @@ def _sweep_section(part: dict[str, Any], plots: _Plots) -> list[str]:
                           _f(r["ratio_mean"], 3), str(r["collisions"])])
         lines += _table(["option", "value", "suite", "cases", "success", "median ratio",
                          "mean ratio", "collisions"], orows)
+        lines += ["Over every family together (the `all` rows: success first, then the median "
+                  "path ratio, then collisions):", ""]
+        lines += [f"- {line}" for line in option_verdicts(w["options"])] + [""]
     return lines
+
+
+def option_verdicts(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Per option, the value that does best on the ``all`` rows, and whether it is the
+    default."""
+    out = []
+    for opt in dict.fromkeys(r["option"] for r in rows):
+        every = [r for r in rows if r["option"] == opt and r["suite"] == "all"]
+        if not every:
+            continue
+
+        def key(r: dict[str, Any]) -> tuple[float, float, int]:
+            ratio = r["ratio_median"]
+            return (-(r["success_rate"] or 0.0),
+                    ratio if ratio is not None and math.isfinite(ratio) else math.inf,
+                    r["collisions"])
+
+        best = min(every, key=key)
+        default = next(r for r in every if r["is_default"])
+        tie = key(best) == key(default)
+        out.append(f"`{opt}`: best `{best['value']}` ({_pct(best['success_rate'])}, "
+                   f"{_f(best['ratio_median'], 3)}); "
+                   + ("the default, kept." if tie else
+                      f"the default `{default['value']}` gives "
+                      f"{_pct(default['success_rate'])}, {_f(default['ratio_median'], 3)}."))
+    return out
 
 
 def _plot_sweep(axes: Any, w: dict[str, Any]) -> None:
@@ -815,6 +952,8 @@ def _why(g: Goal, parts: dict[str, dict[str, Any]]) -> str:
                 f"optimum keeps {q['clearance_m']:g} m: repulsion acts out to rho0, so the APF "
                 "path rounds obstacles wide, and it turns "
                 f"{rnd['heading_per_100m_median_deg']:.0f}° per 100 m (median).")
+    if g.name.startswith("coastline"):
+        return _coastline_why(parts.get("coastline", {}).get("data"))
     if g.name.startswith("traditional") and q:
         return "The trap set's traps do not stall the plain APF as often as intended."
     return ""

@@ -6,8 +6,9 @@ Parts: ``quality`` (every planner over the paper cases, the trap set and the ran
 Imazu cases and random traffic, the rules of the road against plain repulsion), ``map-scale``
 (planner cost on real coastline charts of growing size, against the code before charts),
 ``assist`` (AUTO-assist: operator missions in AUTO, the service steering round obstacles, on
-the mock and, with ``--sitl``, on the real SITL); ``all`` is every part. ``fidelity`` (never
-part of ``all``: it needs ArduPilot's SITL) flies
+the mock and, with ``--sitl``, on the real SITL), ``coastline`` (real harbours and
+archipelagos: start/goal pairs across land against the shortest path at the safety margin);
+``all`` is every part. ``fidelity`` (never part of ``all``: it needs ArduPilot's SITL) flies
 the same manoeuvres on the mock and on the real Rover motorboat SITL and writes
 ``docs/fidelity.md``.
 Each part saves its results as JSON under ``<out dir>/bench/`` and the report is rendered from
@@ -31,7 +32,8 @@ from ..planner.apf import PLANNERS
 
 __all__ = ["register", "main"]
 
-_PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "assist")
+_PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "assist",
+          "coastline")
 _REPO = Path(__file__).resolve().parents[2]
 
 
@@ -139,6 +141,9 @@ def _run_part(part: str, config: Any, args: argparse.Namespace, mapper: Any,
         from ..bench import assist
         return assist.bench_part(config, quick=args.quick, sitl=args.sitl,
                                  progress=lambda s: print(f"  flying {s}", flush=True))
+    if part == "coastline":
+        from ..bench import coastline
+        return coastline.bench_part(config.planner, quick=args.quick, workers=args.workers)
     from ..bench import closed_loop
     return closed_loop.bench_part(config, quick=args.quick, sitl=args.sitl,
                                   progress=lambda s: print(f"  flying {s}", flush=True))

@@ -21,6 +21,7 @@ exactly as before.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -37,6 +38,9 @@ INDEX_MIN_POLYGONS = 64
 # (rho0) or trap reading the planner is configured with.
 EXACT_WITHIN_M = 1000.0
 _CHUNK = 128  # query points per pass on large maps: (N, Q) temporaries stay a few MB
+# Small maps scan every edge; past this many (segment, edge) pairs a query goes in slices
+# (a 3,000-step path against 35 pieces of 126 edges made 1.3 GB of temporaries at once).
+_SCAN_ELEMENTS = 1 << 18
 
 
 def _pack(polys: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
@@ -58,7 +62,10 @@ def _pack(polys: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
     b[:] = a
     a[pid, loc] = flat
     b[pid, loc] = flat[nxt]
-    ref = np.array([p.mean(axis=0) for p in polys])  # numpy's mean: the same bits as before
+    if q < INDEX_MIN_POLYGONS:  # numpy's mean: the same bits every small map was made with
+        ref = np.array([p.mean(axis=0) for p in polys])
+    else:  # a chart: one pass over every vertex
+        ref = np.add.reduceat(flat, start, axis=0) / m[:, None]
     size = np.maximum.reduceat(np.linalg.norm(flat - ref[pid], axis=1), start)
     return a, b, ref, size
 
@@ -196,6 +203,16 @@ class Obstacles:
             out = np.minimum(out, (d - self.radii).min(axis=-1))
         if self.indexed:
             out = np.minimum(out, self._segments_indexed(a, b, shape))
+        elif self.n_polygons and math.prod(shape) * self._a.shape[0] * self._a.shape[1] > (
+                _SCAN_ELEMENTS):
+            # Many segments (a whole path) against every edge: in slices, so the (N, Q, M)
+            # temporaries stay small; each segment's answer is the same as in one pass.
+            fa = np.broadcast_to(a, shape + (2,)).reshape(-1, 2)
+            fb = np.broadcast_to(b, shape + (2,)).reshape(-1, 2)
+            n = max(1, _SCAN_ELEMENTS // (self._a.shape[0] * self._a.shape[1]))
+            part = np.concatenate([self.segment_clearance(fa[i:i + n], fb[i:i + n])
+                                   for i in range(0, len(fa), n)])
+            out = np.minimum(out, part.reshape(shape))
         elif self.n_polygons:
             # Segment-edge distance (0 when they cross); a segment wholly inside has its
             # end point inside, which the signed point distance catches.
@@ -224,16 +241,17 @@ class Obstacles:
         cell = grid["cell"]
         lo = np.floor((q - reach - grid["origin"]) / cell).astype(int)
         hi = np.floor((q + reach - grid["origin"]) / cell).astype(int)
-        cells = grid["cells"]
-        found = [cells[k] for i in range(lo[0], hi[0] + 1) for j in range(lo[1], hi[1] + 1)
-                 if (k := (i, j)) in cells]
+        cells, members = grid["cells"], grid["members"]
+        found = [members[slice(*cells[k])] for i in range(lo[0], hi[0] + 1)
+                 for j in range(lo[1], hi[1] + 1) if (k := (i, j)) in cells]
         if not found:
             return np.zeros(0, dtype=int)
         return found[0] if len(found) == 1 else np.unique(np.concatenate(found))
 
     def _grid(self) -> dict:
         """Polygon indices per grid cell (built on first use): cells about twice the median
-        polygon, so a lookup within rho0 reads a handful of cells."""
+        polygon, so a lookup within rho0 reads a handful of cells. Built with numpy (every
+        (polygon, cell) pair at once, sorted by cell); the dict only maps a cell to its run."""
         grid = self.__dict__.get("_grid_cache")
         if grid is not None:
             return grid
@@ -241,15 +259,22 @@ class Obstacles:
         hi = self._pref + self._psize[:, None]
         origin = lo.min(axis=0) if len(lo) else np.zeros(2)
         cell = max(2.0 * float(np.median(self._psize)) if len(lo) else 1.0, 1.0)
-        i0 = np.floor((lo - origin) / cell).astype(int)
-        i1 = np.floor((hi - origin) / cell).astype(int)
-        lists: dict[tuple[int, int], list[int]] = {}
-        for k in range(len(lo)):  # build-time only
-            for i in range(i0[k, 0], i1[k, 0] + 1):
-                for j in range(i0[k, 1], i1[k, 1] + 1):
-                    lists.setdefault((i, j), []).append(k)
-        grid = {"origin": origin, "cell": cell,
-                "cells": {c: np.array(v, dtype=int) for c, v in lists.items()}}
+        i0 = np.floor((lo - origin) / cell).astype(np.int64)
+        span = np.floor((hi - origin) / cell).astype(np.int64) - i0 + 1  # cells per axis
+        count = span[:, 0] * span[:, 1]
+        poly = np.repeat(np.arange(len(lo)), count)
+        # Each (polygon, cell) pair: its rank k among the polygon's cells -> (row, column).
+        k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        row = i0[poly, 0] + k // span[poly, 1]
+        col = i0[poly, 1] + k % span[poly, 1]
+        order = np.lexsort((poly, col, row))  # by cell, and within a cell by polygon
+        row, col, members = row[order], col[order], poly[order]
+        first = np.flatnonzero(np.r_[True, (row[1:] != row[:-1]) | (col[1:] != col[:-1])])
+        # Each occupied cell -> (start, end) of its run in ``members``.
+        ends = np.r_[first[1:], len(members)].tolist()
+        cells = dict(zip(zip(row[first].tolist(), col[first].tolist(), strict=True),
+                         zip(first.tolist(), ends, strict=True), strict=True))
+        grid = {"origin": origin, "cell": cell, "cells": cells, "members": members}
         object.__setattr__(self, "_grid_cache", grid)
         return grid
 
