@@ -86,6 +86,7 @@ class Record:
     t: float = 0.0  # latest boot time seen
     pos: tuple[float, float] = (math.nan, math.nan)  # latest n, e from home (GLOBAL_POSITION_INT)
     mode: int = -1
+    armed: bool = False  # the latest heartbeat's MAV_MODE_FLAG_SAFETY_ARMED
     current: list[tuple[float, int, int, int, int]] = field(default_factory=list)  # changes
     current_times: list[float] = field(default_factory=list)  # every MISSION_CURRENT
     reached: list[tuple[float, int]] = field(default_factory=list)
@@ -103,6 +104,7 @@ class Record:
             self.track.append((self.t, *self.pos, self.mode))
         elif kind == "HEARTBEAT" and m.type == mav.MAV_TYPE_SURFACE_BOAT:
             self.mode = m.custom_mode
+            self.armed = bool(m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
         elif kind == "MISSION_CURRENT":
             self.current_times.append(self.t)
             now = (m.seq, m.total, m.mission_state, m.mission_mode)
@@ -181,6 +183,17 @@ class Pilot:
         t_end = self.rec.t + sim_s
         self.wait(f"{sim_s} s", lambda: self.rec.t >= t_end, sim_s + 10)
 
+    def arm(self, tries: int = 5) -> None:
+        """Arm (retried while the EKF is not ready), until the arm holds for 1.5 s: under load
+        real Rover has answered "Throttle armed" and disarmed at once, leaving AUTO idle."""
+        for _ in range(tries):
+            assert self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1,
+                                retries_s=120) == mav.MAV_RESULT_ACCEPTED
+            self.sleep(1.5)
+            if self.rec.armed:
+                return
+        raise AssertionError(f"the arm never held: {[t for _, t in self.rec.texts][-4:]}")
+
     def set_mode(self, mode: int, retries_s: float = 0.0) -> int:
         return self.command(mav.MAV_CMD_DO_SET_MODE, 1, mode, retries_s=retries_s)
 
@@ -256,7 +269,7 @@ def fly(link: Link, rec: Record, sysid: int = 1, wall_timeout_s: float = 600.0) 
     rec.marks["uploaded"] = rec.t
     t_idle = rec.t + 3
     p.wait("idle MISSION_CURRENT", lambda: rec.t >= t_idle, 10)
-    assert p.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, retries_s=120) == mav.MAV_RESULT_ACCEPTED
+    p.arm()
     # armed, a mode that navigates also needs the EKF's position
     assert p.set_mode(AUTO, retries_s=60) == mav.MAV_RESULT_ACCEPTED
     rec.marks["auto"] = rec.t
