@@ -202,6 +202,26 @@ def test_an_autopilot_that_disarms_itself_fails_the_mission_and_is_not_rearmed(s
     assert f.records[-1]["type"] == "stop" and f.records[-1]["outcome"] == "failed"
 
 
+def test_a_leg_that_makes_no_progress_fails_and_holds(scenario) -> None:
+    """A boat that cannot get any closer (held where it is, as by a goal nobody can reach)
+    does not circle for ever: after ``leg_no_progress_s`` of autopilot time the leg fails."""
+    seen: list[float] = []
+
+    def held(link: InMemoryLink, svc: GuidanceService) -> None:
+        if link.autopilot.mode_name == "GUIDED" and link.t_s > 10.0:
+            seen[:] = seen or [link.t_s]
+            link.autopilot.plant.state.u = 0.0  # the boat goes nowhere
+
+    f = fly(scenario, hooks=(held,), leg_no_progress_s=15.0)
+    assert seen and f.report.outcome == "failed"
+    assert f.report.reason.startswith("no progress toward leg 1 for 15 s"), f.report.reason
+    stalled = f.of_type("no_progress")
+    assert len(stalled) == 1 and stalled[0]["leg"] == 1
+    assert 15.0 < stalled[0]["time_boot_s"] - seen[0] < 15.0 + 10.0
+    assert not [t for t in f.setpoint_times() if t > stalled[0]["time_boot_s"] + 0.05]
+    assert f.records[-1]["type"] == "stop" and f.records[-1]["outcome"] == "failed"
+
+
 # ---------------------------------------------------------------------- stop request
 def test_a_stop_request_while_flying_holds_and_closes_the_log(scenario) -> None:
     seen: list[float] = []

@@ -17,6 +17,7 @@ import contextlib
 import math
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -31,7 +32,7 @@ from usv_guidance.mavlink.tlog import read_tlog
 from usv_guidance.scenario import load_scenario
 from usv_guidance.testing.ardupilot import DEFAULT_HOME
 
-from .test_real_sitl import mission_start
+from .real_sitl_flights import fly_fresh
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]
 
@@ -39,6 +40,9 @@ SPEEDUP = 20
 NEAR = "SIM_AIS_RADIUS 400\nSIM_AIS_COUNT 4\n"  # after ais.parm: fewer, nearer vessels
 BEYOND_M = 150.0  # the goal lies this far past the vessel
 TRACKING_SHARE = 0.8  # of min_cpa_m: what the boat's tracking error (and AIS rounding) may take
+# SIM_AIS replaces vessels mid-flight at random places, now and then within min_cpa_m of the
+# goal: that leg cannot be finished clear of it, and must fail within this (autopilot time).
+NO_PROGRESS = "service:\n  leg_no_progress_s: 300.0\n"
 
 
 def _ned(lat_e7: int, lon_e7: int) -> tuple[float, float]:
@@ -101,23 +105,35 @@ def test_real_sitl_avoids_the_autopilots_own_ais_vessels(tmp_path: Path, sitl_di
     # estimate; the vessels are where the autopilot's AIS_VESSEL said they were.
     truth = SimstateTruth(load_scenario(mission), load_config().sim.hull_radius_m)
 
-    async def fly() -> Path:
+    config = tmp_path / "no_progress.yaml"
+    config.write_text(NO_PROGRESS)
+
+    async def fly() -> Any:
         follow = asyncio.create_task(follow_simstate(sitl.serial_url(1), truth))
         try:
-            return await asyncio.to_thread(mission_start, mission, sitl.url, tmp_path)
+            return await asyncio.to_thread(fly_fresh, mission, sitl.url, tmp_path / "logs",
+                                           "--config", str(config), timeout_s=540)
         finally:
             follow.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await follow
 
-    events = asyncio.run(fly())
+    flight = asyncio.run(fly())
+    events = next((tmp_path / "logs").glob("*.events.jsonl"))
     logged = read_events(events)
+    min_cpa = load_config().colregs.min_cpa_m
+    ekf_goal = np.asarray(next(e for e in logged if e["type"] == "mission_start")["goals"][0])
+    on_goal = [e["vessel"] for e in logged if e["type"] == "contact"
+               and np.hypot(*(np.asarray(e["vessel_position"]) - ekf_goal)) < min_cpa]
+    if flight.returncode != 0:
+        # only a vessel lying on the goal may stop the mission, and only by its no-progress rule
+        assert on_goal and any(e["type"] == "no_progress" for e in logged), flight.output[-3000:]
     tlog = events.with_name(events.name.replace(".events.jsonl", ".tlog"))
     estimate, times, ais = tlog_tracks(tlog)
     own = np.array([[r.n_m, r.e_m] for r in truth.recorder.track]).reshape(-1, 2)
     # seen to the end (the estimate's last fix may come later, the boat drifting in HOLD)
     assert len(own) > 100 and np.hypot(*(own[-1] - estimate[-1])) < 10.0
-    assert np.hypot(*(own[-1] - goal)) < 10.0  # it got there
+    assert on_goal or np.hypot(*(own[-1] - goal)) < 10.0  # it got there
     assert target in ais  # the service heard it (SIM_AIS also replaces vessels now and then)
     closest = {k: float(np.linalg.norm(own[:, None, :] - track[None], axis=-1).min())
                for k, track in ais.items()}
@@ -131,5 +147,5 @@ def test_real_sitl_avoids_the_autopilots_own_ais_vessels(tmp_path: Path, sitl_di
         "flight_sim_s": round(times[-1] - times[0])})
     assert any(e["type"] == "encounter" and e["vessel"] == str(target) for e in logged)
     for k, d in closest.items():
-        assert d >= TRACKING_SHARE * load_config().colregs.min_cpa_m, (k, d, closest)
+        assert d >= TRACKING_SHARE * min_cpa, (k, d, closest)
 

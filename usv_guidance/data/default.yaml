@@ -137,6 +137,9 @@ service:
   ready_timeout_s: 0.0        # 0 = wait for GUIDED + armed forever (the operator's choice)
   readiness_timeout_s: 120.0  # --set-guided/--arm: how long a just-booted autopilot may take to
                               # accept GUIDED and arming (real Rover SITL: ~42 s); 0 = forever
+  leg_no_progress_s: 1200.0    # a leg fails (HOLD, event no_progress) after this long without a
+                              # new closest approach to its goal (a goal no one can reach: a
+                              # vessel moored on it); detours get 1.2 km at cruise; 0 = never
   resume_on_guided: false     # after a pilot's mode change, never take the boat back
   resume_after_stale_hold: true  # our own stale HOLD may be undone once telemetry is fresh
   start_on_guided: true       # run without --mission: fly the autopilot's mission on GUIDED

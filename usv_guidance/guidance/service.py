@@ -117,6 +117,10 @@ class ServiceConfig:
     readiness_timeout_s: float = _f(
         120.0, 0.0, 86400.0,
         help="how long a just-booted autopilot may take to set GUIDED and arm; 0 = forever")
+    leg_no_progress_s: float = _f(
+        1200.0, 0.0, 86400.0,
+        help="a leg fails after this much autopilot time without a new closest approach to its "
+             "goal; 0 = never")
     resume_on_guided: bool = False
     resume_after_stale_hold: bool = True
     start_on_guided: bool = True
@@ -236,6 +240,25 @@ def _remaining(deadline: float, now: float) -> float:
     return 0.0 if deadline == math.inf else max(deadline - now, 1e-3)
 
 
+
+
+@dataclass
+class _LegProgress:
+    """Whether a leg still makes progress: a new closest approach to its goal (by more than
+    a metre) within ``limit_s`` of autopilot time. Escape detours may lead away for a while;
+    the limit is long enough for them (1.2 km at cruise by default)."""
+
+    limit_s: float
+    best: float = math.inf
+    since: float | None = None
+
+    def stalled(self, distance: float, t: float | None) -> bool:
+        if self.limit_s <= 0.0 or t is None:
+            return False
+        if self.since is None or distance < self.best - 1.0:
+            self.best, self.since = distance, t
+            return False
+        return t - self.since > self.limit_s
 
 class GuidanceService:
     """See the module docstring."""
@@ -761,6 +784,7 @@ class GuidanceService:
         # planned from it would send its setpoint that late after the fix it steers from.
         self._position.clear()
         last_seq = self.backend.state.position_seq
+        progress = _LegProgress(float(self.config.leg_no_progress_s))
         while True:
             await self._position.wait()
             self._position.clear()
@@ -771,7 +795,17 @@ class GuidanceService:
                 continue
             last_seq = s.position_seq
             pos = s.position_ned
-            near_goal = float(np.hypot(*(mission.goals[leg] - pos))) <= tolerance
+            distance = float(np.hypot(*(mission.goals[leg] - pos)))
+            if progress.stalled(distance, s.time_boot_s):
+                # A goal nobody can reach (a vessel moored on it, a closed bay) must not keep
+                # the boat circling for ever: the leg fails and the boat holds.
+                self._record("no_progress", leg=leg + 1, closest_m=round(progress.best, 1),
+                             for_s=progress.limit_s)
+                await self._feed(sv.Faulted(
+                    f"no progress toward leg {leg + 1} for {progress.limit_s:.0f} s "
+                    f"(closest {progress.best:.1f} m)"))
+                return
+            near_goal = distance <= tolerance
             if not pacer.due(pos, self.clock.now(), self._speed_cmd, near_goal):
                 continue
             step = await self.plan_step(planner, s, mission.goals[leg], leg, pcfg)
@@ -784,6 +818,7 @@ class GuidanceService:
                     return
                 planner.set_goal(mission.goals[leg])
                 pacer.now()  # plan the next leg at once
+                progress = _LegProgress(progress.limit_s)
 
     async def plan_step(self, planner: Any, s: VehicleState, goal: np.ndarray, leg: int,
                         pcfg: Any) -> Any:
