@@ -70,10 +70,11 @@ def test_fly_real_flies_a_short_leg_on_the_real_autopilot(sitl_dir):
     res = closed_loop.fly_real(SC, load_config(), sitl_dir, speedup=25, timeout_s=240)
     assert res.outcome == "reached" and res.hull_contacts == 0
     assert np.hypot(*(res.track[0] - SC.start)) < 1.0
-    # The service stops within goal_tolerance_m (5 m) of the goal as it places it; it converts
-    # the goal with the first fix as origin, 1-4 m off the EKF's, so the truth ends 5-9 m off
-    # and is not always "reached" (tolerance + 1 m) until the service waits for the origin.
+    # The service stops within goal_tolerance_m (5 m) of the goal in the EKF's frame, whose
+    # origin lies where GPS first fixed: up to ~6 m from SIMSTATE's home after the boot's
+    # drift (10.9 m off in one CI run), so the truth ends 5-11 m off and is not always
+    # "reached" (tolerance + 1 m).
     closest = float(np.hypot(*(res.track - SC.goal).T).min())
-    assert np.hypot(*(res.track[-1] - SC.goal)) < 10.0 and res.reached == (closest <= 6.0)
+    assert np.hypot(*(res.track[-1] - SC.goal)) < 12.0 and res.reached == (closest <= 6.0)
     assert res.sim_s > 40.0  # the boot is in it: Rover arms in GUIDED ~45 s in
     assert res.plan_ms and res.setpoints_sent > 0
