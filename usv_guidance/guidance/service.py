@@ -100,8 +100,8 @@ class ServiceConfig:
     max_speed_m_s: float = _f(3.0, 0.1, 20.0, exclusive=True)
     obstacle_margin_m: float = _f(3.0, 0.0, 100.0)
     assist_margin_m: float = _f(5.0, 0.0, 100.0, help="AUTO-assist takes over below this")
-    assist_lookahead_m: float = _f(25.0, 1.0, 5000.0)
-    assist_lookahead_s: float = _f(12.0, 0.0, 3600.0)
+    assist_lookahead_m: float = _f(15.0, 1.0, 5000.0)  # as AssistRules and default.yaml
+    assist_lookahead_s: float = _f(7.0, 0.0, 3600.0)
     slow_zone_m: float = _f(15.0, 0.0, 1000.0, exclusive=True)
     min_speed_m_s: float = _f(0.75, 0.1, 20.0, exclusive=True)
     geofence_radius_m: float = _f(0.0, 0.0, 100000.0, help="0 = off; around the EKF origin")
