@@ -101,6 +101,20 @@ def test_tracker_sees_a_reboot_when_the_boot_clock_goes_back() -> None:
     assert "reboot" in changed and tr.state.mode is None and not tr.state.armed
 
 
+@pytest.mark.parametrize("late_ms", [[16_900] * 3, [16_740, 17_200, 17_440, 17_500]],
+                         ids=["one-late-datagram", "late-burst"])
+def test_a_late_burst_after_a_stalled_link_is_not_a_reboot(late_ms: list[int]) -> None:
+    """A link that stalls, then delivers its reordered packets last: seconds behind, in a run,
+    even ticking forwards (seen in a fault flight under CI load), but not a clock restarted."""
+    tr = VehicleTracker()
+    tr.update(hb(RoverMode.GUIDED, armed=True), 0.0)
+    tr.update(local(19_700, 5.0, 5.0), 0.0)
+    for i, ms in enumerate(late_ms):
+        assert tr.update(local(ms, 4.0, 4.0), 0.1 + 0.01 * i) == set()
+    assert tr.state.armed and tr.state.position_ned == pytest.approx([5.0, 5.0])
+    assert "position" in tr.update(local(19_720, 5.1, 5.0), 0.2)
+
+
 def test_tracker_drops_packets_that_arrive_out_of_order() -> None:
     tr = VehicleTracker()
     tr.update(local(10_000, 5.0, 5.0), 0.0)

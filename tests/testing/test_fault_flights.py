@@ -12,6 +12,7 @@ are wider (with the defaults the boat can hit these obstacles even on a perfect 
 from __future__ import annotations
 
 import asyncio
+import time
 
 import pytest
 
@@ -65,6 +66,30 @@ def test_all_faults_at_once() -> None:
         loss=0.3, latency_ms=300, jitter_ms=100, duplicate=0.1, reorder=0.1, corrupt=0.1
     )
     _completed_clean(_fly(spec, seed=2))
+
+
+def test_all_faults_through_a_stalling_event_loop() -> None:
+    """The same link, and the service's event loop (the relay's too) blocked 150 ms every
+    0.5 s, as on a loaded CI machine: the relay then reads a stall's packets at once and its
+    reordered ones arrive last, seconds of sim time late, in runs. They are late packets, not a
+    reboot (3 of 4 such flights were aborted "autopilot rebooted" before)."""
+    spec = FaultSpec(
+        loss=0.3, latency_ms=300, jitter_ms=100, duplicate=0.1, reorder=0.1, corrupt=0.1
+    )
+
+    async def stalls() -> None:
+        while True:
+            await asyncio.sleep(0.5)
+            time.sleep(0.15)  # noqa: ASYNC251 - blocking the loop is the point
+
+    async def stalled_flight() -> Flight:
+        staller = asyncio.create_task(stalls())
+        try:
+            return await fly(spec, seed=2)
+        finally:
+            staller.cancel()
+
+    _completed_clean(asyncio.run(stalled_flight()))
 
 
 def test_burst_outage_stops_streaming_then_resumes() -> None:

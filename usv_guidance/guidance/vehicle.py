@@ -10,13 +10,14 @@ Pure: no I/O, no event loop except inside :class:`AutopilotClock` sleeps.
   said something: ``state.statustext`` keeps the last text, e.g. why it disarmed; ``arm_text``
   the last ``PreArm:`` / ``Arm:`` one), ``"health"`` (the pre-arm bit of SYS_STATUS, the EKF
   flags or home changed: what :mod:`.readiness` reads), ``"reboot"``
-  (the boot clock went back in several consecutive messages: the autopilot restarted, so its
-  origin, mode and position are forgotten), ``"mission_current"`` (MISSION_CURRENT's item or
-  state changed: ``state.mission``), ``"mission_changed"`` (the autopilot has a new mission:
-  MISSION_CURRENT's total changed, or it said "Flight plan received"), ``"mission_reached"``
+  (the boot clock restarted: several consecutive messages far behind and young; the autopilot
+  restarted, so its origin, mode and position are forgotten), ``"mission_current"``
+  (MISSION_CURRENT's item or state changed: ``state.mission``), ``"mission_changed"`` (the
+  autopilot has a new mission: MISSION_CURRENT's total changed, or it said "Flight plan
+  received"), ``"mission_reached"``
   (MISSION_ITEM_REACHED; Rover sends only a DO item's number when a waypoint is followed by
-  one, so MISSION_CURRENT is what to follow). A single message far behind is a late packet and
-  is dropped, as is any message older than the latest boot time. ``tracker.state`` is the
+  one, so MISSION_CURRENT is what to follow). Any other message older than the latest boot
+  time is a late packet and is dropped, a burst of them included. ``tracker.state`` is the
   latest :class:`VehicleState`, a frozen snapshot safe to hand to other tasks.
 * Local positions are [north, east] metres relative to the autopilot's **EKF origin**, as in
   LOCAL_POSITION_NED. When the autopilot sends only GLOBAL_POSITION_INT, positions are derived
@@ -154,9 +155,14 @@ class VehicleState:
         return math.inf if t is None else max(0.0, now - t)
 
 
-# A boot clock that goes back by more than this, in this many consecutive messages, is a reboot
-# (fewer are packets delivered late by a reordering link).
+# A reboot restarts the boot clock near zero and the old clock never comes back. A link that
+# stalls then reorders delivers a burst of packets seconds late (seen: 2.6 s of sim time behind,
+# three messages of one tick in one late datagram, under CI load at 20x). So a reboot is this
+# many consecutive messages of a clock running forwards, each more than _REBOOT_JUMP_S behind
+# the latest boot time and younger than _REBOOT_YOUNG of it (a late burst is seconds old, a
+# fresh boot's clock a fraction of the old one); anything else behind is a late packet, dropped.
 _REBOOT_JUMP_S = 2.0
+_REBOOT_YOUNG = 0.5
 _REBOOT_VOTES = 3
 
 
@@ -168,7 +174,7 @@ class VehicleTracker:
         self._last_global: tuple[float, float, float] | None = None  # boot_s, lat, lon
         self._last_local: tuple[float, np.ndarray] | None = None  # boot_s, [n, e]
         self._provisional_origin = False
-        self._back = 0  # consecutive timestamps far behind the latest (reboot votes)
+        self._votes: list[float] = []  # consecutive boot times of a clock restarted (reboot)
         self._handlers = {
             "HEARTBEAT": self._heartbeat,
             "GLOBAL_POSITION_INT": self._global,
@@ -190,24 +196,27 @@ class VehicleTracker:
         if boot_ms is not None:
             boot_s = boot_ms / 1000.0
             last = self.state.time_boot_s
-            if boot_s + _REBOOT_JUMP_S < last:
-                # Far back: a reboot, or one packet delivered late. Only a run of them is a
-                # reboot; a late packet is dropped (it would move the boat back in time).
-                self._back += 1
-                if self._back < _REBOOT_VOTES:
-                    return frozenset()
+            if boot_s < last:
+                if not self._reboot_vote(boot_s, last):
+                    return frozenset()  # late: older than what we know (it would move us back)
                 self._reset()
                 changed.add("reboot")
-            elif boot_s < last:
-                self._back = 0
-                return frozenset()  # out of order: older than what we already know
-            self._back = 0
+            self._votes = []
             self.state = replace(self.state, time_boot_s=boot_s)
             changed.add("time")
         handler = self._handlers.get(msg.get_type())
         if handler is not None:
             changed |= handler(msg, now)
         return frozenset(changed)
+
+    def _reboot_vote(self, boot_s: float, last: float) -> bool:
+        """True once the messages behind ``last`` show a restarted clock (see _REBOOT_VOTES)."""
+        restarted = boot_s + _REBOOT_JUMP_S < last and boot_s < _REBOOT_YOUNG * last
+        if not restarted or (self._votes and boot_s < self._votes[-1]):
+            self._votes = []
+            return False
+        self._votes.append(boot_s)
+        return len(self._votes) >= _REBOOT_VOTES
 
     def _reset(self) -> None:
         self.state = VehicleState(heard=dict(self.state.heard))
