@@ -51,6 +51,8 @@ def test_real_sitl_reaches_the_goal_clear_of_obstacles_and_logs_escapes(
     start = flight.first("mission_start")
     assert start is not None and start["time_boot_s"] >= armed["time_boot_s"]
     assert len(track) > 10
-    assert np.hypot(*(track[0] - sc.start)) < 5.0  # it booted where the scenario starts
+    # It booted where the scenario starts. SITL's first fixes, before EKF3 fuses GPS, lie up
+    # to ~6 m off home (6.0 m in a full run under load): a misplaced home is hundreds.
+    assert np.hypot(*(track[0] - sc.start)) < 10.0
     assert flight.final_error_m < 10.0
     assert flight.clearance_m > 1.0  # hull radius
