@@ -16,6 +16,7 @@ from usv_guidance.planner.traffic import (
     bearing_deg,
     closest_approach,
     cpa_tcpa,
+    cpa_tcpa_within,
     positions_at,
     predict,
 )
@@ -69,6 +70,26 @@ def test_cpa_tcpa() -> None:
     assert tcpa[1] == pytest.approx(100.0) and cpa[1] == pytest.approx(30.0)
     assert tcpa[2] < 0.0 and cpa[2] == pytest.approx(100.0)  # astern and opening
     assert tcpa[3] == 0.0 and cpa[3] == pytest.approx(40.0)  # same velocity: range holds
+
+
+def test_cpa_tcpa_within_the_time_to_the_goal() -> None:
+    pos = np.array([[355.0, 0.0], [100.0, 30.0], [-50.0, 0.0], [-100.0, 0.0]])
+    vel = np.array([[0.0, 0.0], [0.0, -2.0], [3.0, 0.0], [-1.0, 0.0]])
+    own = ((0.0, 0.0), (2.0, 0.0))
+    ever = cpa_tcpa(*own, pos, vel)
+    assert np.allclose(cpa_tcpa_within(*own, np.inf, pos, vel), ever)
+    cpa, tcpa = cpa_tcpa_within(*own, 150.0, pos, vel)  # at its goal (300, 0) after 150 s
+    assert cpa[0] == pytest.approx(55.0) and tcpa[0] == pytest.approx(150.0)  # lying beyond it
+    assert (cpa[1], tcpa[1]) == (pytest.approx(ever[0][1]), pytest.approx(ever[1][1]))  # before
+    assert (cpa[2], tcpa[2]) == (pytest.approx(0.0), pytest.approx(50.0))
+    assert (cpa[3], tcpa[3]) == (pytest.approx(100.0), pytest.approx(ever[1][3]))  # opening
+    cpa, tcpa = cpa_tcpa_within(*own, 10.0, pos, vel)  # at the goal (20, 0) before it catches up
+    assert cpa[2] == pytest.approx(40.0) and tcpa[2] == pytest.approx(10.0)
+    # Sampled: no time within comes nearer than the CPA, and the TCPA's distance is the CPA.
+    t = np.linspace(0.0, 10.0, 10001)
+    dist = np.linalg.norm(pos[None] + t[:, None, None] * (vel[None] - np.array([2.0, 0.0])),
+                          axis=-1)
+    assert np.allclose(dist.min(axis=0), cpa, atol=1e-3)
 
 
 def test_closest_approach_is_exact_between_samples() -> None:
