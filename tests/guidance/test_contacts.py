@@ -274,3 +274,38 @@ def test_a_vessel_first_heard_inside_min_cpa_is_moved_away_from(at: tuple[float,
     """SIM_AIS spawns vessels anywhere around the boat, some nearer than min_cpa_m: the range
     to one must not close (without the rule: 8 m from one heard 30 m dead ahead)."""
     assert _fly_past_a_vessel_at_rest(at, 6.0) >= math.hypot(*at) - 1.5
+
+
+def _fly_to_a_goal_near_a_vessel_at_rest(off: float, bearing: float) -> tuple[float, float]:
+    """Own ship at 2 m/s from [0, 0] to a goal at [300, 0] while a vessel lying ``off`` m from
+    the goal (``bearing`` from it) reports 5 m/s on heading 0, a new position report every 2 s
+    (SIM_AIS's vessels report a speed and stay put); (the time to the goal, or inf, and the
+    closest own ship came to the vessel)."""
+    goal = np.array([300.0, 0.0])
+    rock = goal + off * np.array([math.cos(math.radians(bearing)), math.sin(math.radians(bearing))])
+    traffic = Traffic(ColregsConfig())
+    base = make_planner("improved", PlannerConfig(), Obstacles(), goal)
+    p = traffic.wrap(base, Fence(), 2.0)
+    q, heading, closest, dt = np.zeros(2), 0.0, math.inf, 2.5
+    for k in range(240):
+        t = k * dt
+        traffic.hear(ais(*rock, heading=0.0, speed=5.0, tslc=int(t % 2.0)), state(t))
+        step = p.step(q, heading=heading, speed=2.0, t=t, step_m=2.0 * dt)
+        if step.reached:
+            return t, closest
+        q = q + 2.0 * dt * step.direction
+        heading = float(np.degrees(np.arctan2(step.direction[1], step.direction[0])) % 360.0)
+        closest = min(closest, float(np.hypot(*(q - rock))))
+    return math.inf, closest
+
+
+@pytest.mark.parametrize("bearing", [0.0, 45.0, 90.0, 180.0, 315.0])
+@pytest.mark.parametrize("off", [50.0, 55.0, 65.0])
+def test_a_goal_short_of_a_vessel_that_reports_a_speed_but_lies_still_is_reached(
+        off: float, bearing: float) -> None:
+    """Found at rest, the vessel is kept min_cpa_m clear of on the way in, and the goal reached
+    with no detour round it (predicted sailing on past the goal, the boat ran round the vessel:
+    up to 320 s for a 150 s leg)."""
+    t, closest = _fly_to_a_goal_near_a_vessel_at_rest(off, bearing)
+    assert t <= 1.15 * 300.0 / 2.0
+    assert closest >= ColregsConfig().min_cpa_m - 0.5

@@ -190,6 +190,22 @@ def test_no_vessels_is_the_base_planner() -> None:
     assert wrapped.name == "improved+colregs"
 
 
+@pytest.mark.parametrize("bearing", [0.0, 30.0, 60.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0])
+@pytest.mark.parametrize("off", [50.0, 55.0, 70.0])
+def test_a_goal_short_of_a_vessel_at_rest_is_sailed_to_not_round_it(off: float, bearing: float
+                                                                     ) -> None:
+    """A vessel lying ``off`` m from the goal: the goal is reached clear of it with no detour
+    round it. (Own ship predicted sailing on past its goal, every course to a goal short of a
+    vessel was a collision course: the boat circled the vessel, a 600 m path for 300 m.)"""
+    goal = np.array([300.0, 0.0])
+    rock = goal + off * np.array([np.cos(np.radians(bearing)), np.sin(np.radians(bearing))])
+    run = run_with_traffic("improved", CFG, Obstacles(), START, [goal],
+                           [Vessel("rock", rock, 0.0, 0.0)])
+    assert run.result.reached
+    assert run.closest()["rock"] >= ColregsConfig().min_cpa_m - 0.5
+    assert run.result.path_length < 1.15 * 300.0
+
+
 def test_traffic_core_imports_no_io() -> None:
     core = [f"usv_guidance.planner.{m}" for m in (
         "traffic", "colregs", "traffic_planner", "traffic_run")]

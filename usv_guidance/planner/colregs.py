@@ -197,7 +197,7 @@ def stand_on_must_act(cpa_m: float, tcpa_s: float, other_altered: bool,
 
 def classify(name: str, own_position: Any, own_velocity: Any, other_position: Any,
              other_velocity: Any, config: ColregsConfig, *, own_course_deg: float | None = None,
-             other_altered: bool = False) -> Encounter:
+             other_altered: bool = False, cpa: tuple[float, float] | None = None) -> Encounter:
     """The decision about one vessel from both positions and velocities ([n, e] m, m/s).
 
     ``own_course_deg`` overrides the course of own velocity (a vessel at rest still has a
@@ -208,15 +208,18 @@ def classify(name: str, own_position: Any, own_velocity: Any, other_position: An
     (the bearing of a zero vector, north, would make it a crossing vessel to stand on for when
     own ship heads east). Without risk of collision
     (CPA at least ``min_cpa_m``, or TCPA negative or beyond ``horizon_s``) the role and action
-    are ``none``.
+    are ``none``. ``cpa`` (CPA m, TCPA s) judges the risk instead of the constant-velocity one,
+    for a caller that predicts own ship otherwise (only until it reaches its goal).
     """
     own_v = np.asarray(own_velocity, dtype=float)
     oth_v = np.asarray(other_velocity, dtype=float)
     own_course = float(bearing_deg(own_v)) if own_course_deg is None else float(own_course_deg)
     other_course = float(bearing_deg(oth_v)) if oth_v.any() else own_course
-    cpa, tcpa = cpa_tcpa(own_position, own_v, np.asarray(other_position, dtype=float)[None],
-                         oth_v[None])
-    c, tc = float(cpa[0]), float(tcpa[0])
+    if cpa is None:
+        d, t = cpa_tcpa(own_position, own_v, np.asarray(other_position, dtype=float)[None],
+                        oth_v[None])
+        cpa = (float(d[0]), float(t[0]))
+    c, tc = float(cpa[0]), float(cpa[1])
     sit = situation(own_position, own_course, other_position, other_course,
                     head_on_deg=config.head_on_deg)
     if c >= config.min_cpa_m or tc < 0.0 or tc > config.horizon_s:

@@ -8,15 +8,19 @@ falling back to the base planner's own direction when nothing else is free.
 * :class:`ColregsPlanner` reads the rules (:mod:`.colregs`). Each vessel's predicted positions
   over the encounter horizon are moving repulsive obstacles: circles of radius ``min_cpa_m / 2``
   around where the vessel will be at each future time, against where own ship would be on a
-  candidate direction at that time. While an encounter is active, the rule's action biases the
-  choice: no alteration to port of the course held when a rule 14 / 15 / 17 encounter began
-  (a starboard alteration), the other vessel passed port to port (rule 14) or astern (rule 15);
-  a stand-on vessel holds course (rule 17(a)(i)) until the rule lets it act. Among the allowed
-  and free candidates it takes the one nearest the desired direction whose predicted passing
-  distance to every vessel is at least ``cpa_margin * min_cpa_m``. A vessel already nearer
-  than ``min_cpa_m`` (first heard there, or nearer than predicted) is moved away from whatever
-  the encounter, and even without one or while standing on: a candidate on which the range to
-  it closes costs more than anything else (rule 8(d), 17(b)).
+  candidate direction at that time, until own ship would reach its goal: the leg ends there
+  (HOLD, or the next leg, planned afresh). Sailed on past it over the whole horizon, every
+  course to a goal short of a vessel (one lying 55 m beyond it) was a collision course, and the
+  boat circled the vessel instead of finishing the leg. CPA and TCPA, which start and end
+  encounters, are likewise those before the goal. While an encounter is active, the rule's
+  action biases the choice: no alteration to port of the course held when a rule 14 / 15 / 17
+  encounter began (a starboard alteration), the other vessel passed port to port (rule 14) or
+  astern (rule 15); a stand-on vessel holds course (rule 17(a)(i)) until the rule lets it act.
+  Among the allowed and free candidates it takes the one nearest the desired direction whose
+  predicted passing distance to every vessel is at least ``cpa_margin * min_cpa_m``. A vessel
+  already nearer than ``min_cpa_m`` (first heard there, or nearer than predicted) is moved away
+  from whatever the encounter, and even without one or while standing on: a candidate on which
+  the range to it closes costs more than anything else (rule 8(d), 17(b)).
 * :class:`PointRepulsionPlanner` is the plain baseline: each vessel's present position is a
   repulsive point added to the desired direction, no prediction and no rules.
 
@@ -45,7 +49,7 @@ from .colregs import (
 )
 from .fence import Fence
 from .obstacles import Obstacles
-from .traffic import Vessel, bearing_deg, course_vector, cpa_tcpa, predict
+from .traffic import Vessel, bearing_deg, course_vector, cpa_tcpa_within, predict
 
 __all__ = ["EncounterEvent", "ColregsPlanner", "PointRepulsionPlanner"]
 
@@ -227,12 +231,13 @@ class ColregsPlanner(_TrafficPlanner):
         if not self.vessels:
             return desired, []
         pos, vel = predict(self.vessels, t)
-        events = self._update(q, heading, desired, speed, pos, vel, t)
+        to_goal_s = float(np.hypot(*(self.base.goal - q))) / max(speed, 1e-9)
+        events = self._update(q, heading, desired, speed, pos, vel, t, to_goal_s)
         acting = [(i, a) for i, v in enumerate(self.vessels)
                   if (a := self._active.get(v.name)) is not None and a.action != "hold"]
         inside = bool((np.linalg.norm(pos - q, axis=1) < self.colregs.min_cpa_m).any())
         if acting or inside:  # a vessel already inside min_cpa_m is moved away from, always
-            return self._choose(q, heading, desired, speed, t, step, acting), events
+            return self._choose(q, heading, desired, speed, t, step, acting, to_goal_s), events
         if any(a.action == "hold" for a in self._active.values()):
             # Rule 17(a)(i): keep course (and speed: the caller's) while free to.
             return (heading if self._free(q, heading, step) else desired), events
@@ -240,8 +245,10 @@ class ColregsPlanner(_TrafficPlanner):
 
     # -------------------------------------------------------------- encounters
     def _update(self, q: np.ndarray, heading: np.ndarray, desired: np.ndarray, speed: float,
-                pos: np.ndarray, vel: np.ndarray, t: float) -> list[EncounterEvent]:
-        """Start, advance and end the encounters at this step; their events.
+                pos: np.ndarray, vel: np.ndarray, t: float, to_goal_s: float
+                ) -> list[EncounterEvent]:
+        """Start, advance and end the encounters at this step; their events. CPA and TCPA are
+        those before own ship reaches its goal, ``to_goal_s`` from now (module docstring).
 
         An encounter ends when the vessel is past and clear: opening, farther than
         ``min_cpa_m``, and no longer a risk on the desired course either (else turning back
@@ -250,8 +257,8 @@ class ColregsPlanner(_TrafficPlanner):
         cfg = self.colregs
         own_v = speed * heading
         course = float(bearing_deg(heading))
-        cpa, tcpa = cpa_tcpa(q, own_v, pos, vel)
-        cpa_d, tcpa_d = cpa_tcpa(q, speed * desired, pos, vel)
+        cpa, tcpa = cpa_tcpa_within(q, own_v, to_goal_s, pos, vel)
+        cpa_d, tcpa_d = cpa_tcpa_within(q, speed * desired, to_goal_s, pos, vel)
         clear_d = (cpa_d >= cfg.min_cpa_m) | (tcpa_d <= 0.0)
         rng = np.linalg.norm(pos - q, axis=1)
         events: list[EncounterEvent] = []
@@ -260,7 +267,8 @@ class ColregsPlanner(_TrafficPlanner):
             act = self._active.get(v.name)
             other_course = float(bearing_deg(vel[i]))
             if act is None:
-                enc = classify(v.name, q, own_v, pos[i], vel[i], cfg, own_course_deg=course)
+                enc = classify(v.name, q, own_v, pos[i], vel[i], cfg, own_course_deg=course,
+                               cpa=(float(cpa[i]), float(tcpa[i])))
                 if enc.role == "none":
                     continue
                 act = _Active(enc.situation, enc.role, enc.action, course, other_course,
@@ -295,7 +303,8 @@ class ColregsPlanner(_TrafficPlanner):
 
     # -------------------------------------------------------------- the choice
     def _choose(self, q: np.ndarray, heading: np.ndarray, desired: np.ndarray, speed: float,
-                t: float, step: float, acting: list[tuple[int, _Active]]) -> np.ndarray:
+                t: float, step: float, acting: list[tuple[int, _Active]],
+                to_goal_s: float) -> np.ndarray:
         """The free candidate within the turn limit nearest ``desired`` that passes every vessel
         wide enough, on the side the rules require and without an alteration they forbid."""
         cfg = self.colregs
@@ -323,7 +332,9 @@ class ColregsPlanner(_TrafficPlanner):
                 wrong_side += rel_course < -0.5 * cfg.probe_deg
         # Own ship on each candidate and the vessels over the horizon, sampled at the step time.
         dt = max(step / max(speed, 1e-9), cfg.horizon_s / 60.0)
-        taus = np.arange(0.0, cfg.horizon_s + 1e-9, dt)
+        # Up to the goal (module docstring), which is sampled too.
+        end = min(cfg.horizon_s, to_goal_s)
+        taus = np.append(np.arange(0.0, end, dt), end)
         own = q + dirs[:, None, :] * (speed * taus)[None, :, None]  # (C, S, 2)
         vpos, vvel = predict(self.vessels, t + taus)  # (S, V, 2)
         rel = vpos[None] - own[:, :, None, :]  # (C, S, V, 2)
