@@ -123,6 +123,12 @@ def test_real_sitl_avoids_the_autopilots_own_ais_vessels(tmp_path: Path, sitl_di
     logged = read_events(events)
     min_cpa = load_config().colregs.min_cpa_m
     ekf_goal = np.asarray(next(e for e in logged if e["type"] == "mission_start")["goals"][0])
+    # SIM_AIS's vessels never move: a contact is where it was first reported. A goal nearer
+    # than min_cpa_m to one cannot itself be reached clear of it (its tolerance circle only from
+    # the vessel's far side, if at all), so only that leg may fail. One at min_cpa_m or more is
+    # sailed to (mock, a vessel 50-70 m from the goal at 7 bearings: 170-190 s for a 170 s leg;
+    # before own ship was predicted only as far as its goal, the boat ran round such a vessel,
+    # and here found no progress for 300 s 13.8 m short of the goal with none within 50 m).
     on_goal = [e["vessel"] for e in logged if e["type"] == "contact"
                and np.hypot(*(np.asarray(e["vessel_position"]) - ekf_goal)) < min_cpa]
     if flight.returncode != 0:
