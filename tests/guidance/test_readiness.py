@@ -157,6 +157,27 @@ def test_refusals_are_logged_with_their_text_backed_off_and_named_when_it_gives_
     assert max(gaps) >= 4.0 and gaps[0] < gaps[2], gaps
 
 
+def test_an_arm_that_does_not_hold_is_made_again(tmp_path: Path) -> None:
+    """Under load real Rover has answered "Throttle armed" and at once "Throttle disarmed";
+    the service then waited for ever for an armed boat (a real-SITL test hung)."""
+    def drop_the_first_arm(sitl: Any, svc: Any) -> None:
+        dropped: list[bool] = []
+
+        def hook(ap: Any) -> None:
+            if ap.armed and not dropped:
+                dropped.append(ap.disarm())
+
+        sitl.autopilot.hooks.append(hook)
+
+    result = fly(_session(tmp_path, 0.0), parse_scenario(SHORT, source="<short>"),
+                 sitl_hook=drop_the_first_arm)
+    assert result["reached"], result["reason"]
+    records = _records(result)
+    lost = [r for r in records if r["type"] == "arm_lost"]
+    assert [(r["statustext"], r["tries"]) for r in lost] == [("Throttle disarmed", 1)]
+    assert [r["tries"] for r in records if r["type"] == "armed"] == [1, 2]
+
+
 def test_a_mode_change_acknowledged_and_lost_is_sent_again(tmp_path: Path) -> None:
     """As a real Rover does with a mode set while INITIALISING: ACCEPTED, then not kept."""
     asked: list[int] = []

@@ -230,6 +230,11 @@ class LoopTimings:
 _TIMINGS_KEPT = 100_000
 # A commanded mode must show on a heartbeat within this (service clock: ~3 heartbeats at 1 Hz).
 _MODE_CONFIRM_S = 3.0
+# An arm counts once its heartbeats show it lasting this long (autopilot time): under load real
+# Rover has answered "Throttle armed" and at once "Throttle disarmed", and the service waited for
+# ever for an armed boat. It is armed again up to _ARM_TRIES times.
+_ARM_HOLD_S = 1.5
+_ARM_TRIES = 5
 _REFUSAL_TEXT_S = 1.0  # the autopilot's reason follows its refusal within this
 _FINAL = ("UNSUPPORTED", "DENIED")  # refusals that retrying does not change
 
@@ -898,15 +903,15 @@ class GuidanceService:
         """Arm, retried with a back-off while the autopilot refuses (a just-booted one until
         EKF3 uses GPS), at once when its reports say it is ready, until ``deadline``. Each
         refusal is recorded as ``arm_refused`` with the autopilot's own text (ArduPilot sends
-        it just after the ACK), and the last one is named when it gives up."""
-        refusals = 0
+        it just after the ACK), and the last one is named when it gives up. An arm whose
+        heartbeats do not show it lasting ``_ARM_HOLD_S`` is recorded as ``arm_lost`` and
+        made again, up to ``_ARM_TRIES`` times."""
+        refusals = lost = 0
         start = self.clock.now()
         while True:
             seq = self.backend.state.arm_text_seq
             try:
                 await self.backend.arm()
-                self._record("armed", tries=refusals + 1, waited_s=self.clock.now() - start)
-                return
             except CommandRejected as exc:
                 refusals += 1
                 text = await self._refusal_text(seq)
@@ -918,9 +923,27 @@ class GuidanceService:
                     raise CommandRejected(
                         "ARM", exc.result, f"{said}{refusals} refusal(s) in "
                         f"{self.clock.now() - start:.0f} s") from None
-            # Wait the back-off, or less if the autopilot now says it is ready.
-            wait = min(arm_backoff(refusals), _remaining(deadline, self.clock.now()) or math.inf)
-            await self._until(lambda s, was=ready.can_arm: readiness(s).can_arm and not was, wait)
+                # Wait the back-off, or less if the autopilot now says it is ready.
+                wait = min(arm_backoff(refusals),
+                           _remaining(deadline, self.clock.now()) or math.inf)
+                await self._until(lambda s, was=ready.can_arm: readiness(s).can_arm and not was,
+                                  wait)
+                continue
+            self._record("armed", tries=refusals + lost + 1, waited_s=self.clock.now() - start)
+            if await self._arm_holds():
+                return
+            lost += 1
+            said = self.backend.state.statustext
+            self._record("arm_lost", statustext=said, tries=lost)
+            if lost >= _ARM_TRIES or self.clock.now() >= deadline:
+                raise CommandRejected("ARM", "LOST", f"the arm did not hold {lost} time(s); "
+                                      f"last said: {said}")
+
+    async def _arm_holds(self) -> bool:
+        """Whether the heartbeats show the boat armed, and still armed ``_ARM_HOLD_S`` later."""
+        if not await self._until(lambda s: s.armed, _MODE_CONFIRM_S):
+            return False
+        return not await self._until(lambda s: not s.armed, _ARM_HOLD_S)
 
     async def _refusal_text(self, seq: int) -> str | None:
         """The PreArm:/Arm: text sent since ``seq``, waiting a moment for it (ArduPilot sends
