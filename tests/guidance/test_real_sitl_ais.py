@@ -68,21 +68,25 @@ def probe_vessels(url: str, wall_s: float = 6.0) -> dict[int, tuple[float, float
         link.close()
 
 
-def tlog_tracks(tlog: Path) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
-    """The autopilot's own positions (N, 2) and their boot times (N,) s, and each vessel's
-    reported positions, all from home."""
+def tlog_tracks(tlog: Path) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray],
+                                     dict[int, float]]:
+    """The autopilot's own positions (N, 2) and their boot times (N,) s, each vessel's
+    reported positions, all from home, and the boot time each vessel was first heard, s."""
     codec = MavlinkCodec(255, 190)
-    own, times, ais = [], [], {}
+    own, times, ais, first = [], [], {}, {}
+    t = 0.0
     for _, pkt in read_tlog(tlog):
         for m in codec.receive_data(pkt):
             if m.get_srcComponent() != 1:
                 continue
+            t = max(t, getattr(m, "time_boot_ms", 0) / 1e3)
             if m.get_type() == "GLOBAL_POSITION_INT" and (m.lat, m.lon) != (0, 0):
                 own.append(_ned(m.lat, m.lon))
                 times.append(m.time_boot_ms / 1e3)
             elif m.get_type() == "AIS_VESSEL":
                 ais.setdefault(m.MMSI, []).append(_ned(m.lat, m.lon))
-    return np.array(own), np.array(times), {k: np.array(v) for k, v in ais.items()}
+                first.setdefault(m.MMSI, t - m.tslc)
+    return (np.array(own), np.array(times), {k: np.array(v) for k, v in ais.items()}, first)
 
 
 def test_real_sitl_avoids_the_autopilots_own_ais_vessels(tmp_path: Path, sitl_dir: Path,
@@ -135,14 +139,18 @@ def test_real_sitl_avoids_the_autopilots_own_ais_vessels(tmp_path: Path, sitl_di
         # only a vessel lying on the goal may stop the mission, and only by its no-progress rule
         assert on_goal and any(e["type"] == "no_progress" for e in logged), flight.output[-3000:]
     tlog = events.with_name(events.name.replace(".events.jsonl", ".tlog"))
-    estimate, times, ais = tlog_tracks(tlog)
+    estimate, times, ais, first = tlog_tracks(tlog)
     own = np.array([[r.n_m, r.e_m] for r in truth.recorder.track]).reshape(-1, 2)
+    own_t = np.array([r.t_s for r in truth.recorder.track])
     # seen to the end (the estimate's last fix may come later, the boat drifting in HOLD)
     assert len(own) > 100 and np.hypot(*(own[-1] - estimate[-1])) < 10.0
     assert on_goal or np.hypot(*(own[-1] - goal)) < 10.0  # it got there
     assert target in ais  # the service heard it (SIM_AIS also replaces vessels now and then)
-    closest = {k: float(np.linalg.norm(own[:, None, :] - track[None], axis=-1).min())
-               for k, track in ais.items()}
+    # Each vessel from its first report on (less a second: AP_AIS sends it within one): SIM_AIS
+    # spawns vessels anywhere round the boat, now and then on water the boat had left (one
+    # first heard 92 m off was 15.7 m from where the boat had been 40 s before).
+    closest = {k: float(np.linalg.norm(own[seen, None, :] - track[None], axis=-1).min())
+               for k, track in ais.items() if (seen := own_t >= first[k] - 1.0).any()}
     print("real SITL AIS flight:", {
         "vessels_m": {k: (round(p[0]), round(p[1])) for k, p in vessels.items()},
         "target": target, "range_m": round(ranges[target]),
