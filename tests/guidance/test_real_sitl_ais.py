@@ -1,13 +1,13 @@
 """The service among the real ArduPilot SITL's own AIS traffic (``sim:AIS`` on SERIAL5).
 
 The real SITL (``ais.parm``, here with its vessels drawn within 400 m of home and four of them)
-sends AIS_VESSEL for vessels that report 3-9 m/s and never move. A probe
+sends AIS_VESSEL for vessels that report up to 10 m/s and never move. A probe
 (on SERIAL0 before the service: SITL waits for a client there) finds them; the mission then
 runs from home straight through the nearest one and 150 m beyond, so the service must avoid
-it, reading only the autopilot's own AIS_VESSEL. Judged from the autopilot's own
-GLOBAL_POSITION_INT against the AIS positions it reported, both from the run's .tlog: the
-smallest distance to every vessel, against ``colregs.min_cpa_m`` less what the boat's tracking
-takes off.
+it, reading only the autopilot's own AIS_VESSEL. Judged from the simulator's own state
+(SIMSTATE) against the AIS positions the autopilot reported (the run's .tlog): each vessel's
+smallest distance from its first report on, against ``colregs.min_cpa_m`` less what the boat's
+tracking takes off.
 """
 
 from __future__ import annotations
