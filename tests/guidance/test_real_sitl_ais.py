@@ -1,13 +1,13 @@
 """The service among the real ArduPilot SITL's own AIS traffic (``sim:AIS`` on SERIAL5).
 
 The real SITL (``ais.parm``, here with its vessels drawn within 400 m of home and four of them)
-sends AIS_VESSEL for vessels that report 3-9 m/s and never move. A probe
+sends AIS_VESSEL for vessels that report up to 10 m/s and never move. A probe
 (on SERIAL0 before the service: SITL waits for a client there) finds them; the mission then
 runs from home straight through the nearest one and 150 m beyond, so the service must avoid
-it, reading only the autopilot's own AIS_VESSEL. Judged from the autopilot's own
-GLOBAL_POSITION_INT against the AIS positions it reported, both from the run's .tlog: the
-smallest distance to every vessel, against ``colregs.min_cpa_m`` less what the boat's tracking
-takes off.
+it, reading only the autopilot's own AIS_VESSEL. Judged from the simulator's own state
+(SIMSTATE) against the AIS positions the autopilot reported (the run's .tlog): each vessel's
+smallest distance from its first report on, against ``colregs.min_cpa_m`` less what the boat's
+tracking takes off.
 """
 
 from __future__ import annotations
@@ -68,21 +68,25 @@ def probe_vessels(url: str, wall_s: float = 6.0) -> dict[int, tuple[float, float
         link.close()
 
 
-def tlog_tracks(tlog: Path) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
-    """The autopilot's own positions (N, 2) and their boot times (N,) s, and each vessel's
-    reported positions, all from home."""
+def tlog_tracks(tlog: Path) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray],
+                                     dict[int, float]]:
+    """The autopilot's own positions (N, 2) and their boot times (N,) s, each vessel's
+    reported positions, all from home, and the boot time each vessel was first heard, s."""
     codec = MavlinkCodec(255, 190)
-    own, times, ais = [], [], {}
+    own, times, ais, first = [], [], {}, {}
+    t = 0.0
     for _, pkt in read_tlog(tlog):
         for m in codec.receive_data(pkt):
             if m.get_srcComponent() != 1:
                 continue
+            t = max(t, getattr(m, "time_boot_ms", 0) / 1e3)
             if m.get_type() == "GLOBAL_POSITION_INT" and (m.lat, m.lon) != (0, 0):
                 own.append(_ned(m.lat, m.lon))
                 times.append(m.time_boot_ms / 1e3)
             elif m.get_type() == "AIS_VESSEL":
                 ais.setdefault(m.MMSI, []).append(_ned(m.lat, m.lon))
-    return np.array(own), np.array(times), {k: np.array(v) for k, v in ais.items()}
+                first.setdefault(m.MMSI, t - m.tslc)
+    return (np.array(own), np.array(times), {k: np.array(v) for k, v in ais.items()}, first)
 
 
 def test_real_sitl_avoids_the_autopilots_own_ais_vessels(tmp_path: Path, sitl_dir: Path,
@@ -123,20 +127,30 @@ def test_real_sitl_avoids_the_autopilots_own_ais_vessels(tmp_path: Path, sitl_di
     logged = read_events(events)
     min_cpa = load_config().colregs.min_cpa_m
     ekf_goal = np.asarray(next(e for e in logged if e["type"] == "mission_start")["goals"][0])
+    # SIM_AIS's vessels never move: a contact is where it was first reported. A goal nearer
+    # than min_cpa_m to one cannot itself be reached clear of it (its tolerance circle only from
+    # the vessel's far side, if at all), so only that leg may fail. One at min_cpa_m or more is
+    # sailed to (mock, a vessel 50-70 m from the goal at 7 bearings: 170-190 s for a 170 s leg;
+    # before own ship was predicted only as far as its goal, the boat ran round such a vessel,
+    # and here found no progress for 300 s 13.8 m short of the goal with none within 50 m).
     on_goal = [e["vessel"] for e in logged if e["type"] == "contact"
                and np.hypot(*(np.asarray(e["vessel_position"]) - ekf_goal)) < min_cpa]
     if flight.returncode != 0:
         # only a vessel lying on the goal may stop the mission, and only by its no-progress rule
         assert on_goal and any(e["type"] == "no_progress" for e in logged), flight.output[-3000:]
     tlog = events.with_name(events.name.replace(".events.jsonl", ".tlog"))
-    estimate, times, ais = tlog_tracks(tlog)
+    estimate, times, ais, first = tlog_tracks(tlog)
     own = np.array([[r.n_m, r.e_m] for r in truth.recorder.track]).reshape(-1, 2)
+    own_t = np.array([r.t_s for r in truth.recorder.track])
     # seen to the end (the estimate's last fix may come later, the boat drifting in HOLD)
     assert len(own) > 100 and np.hypot(*(own[-1] - estimate[-1])) < 10.0
     assert on_goal or np.hypot(*(own[-1] - goal)) < 10.0  # it got there
     assert target in ais  # the service heard it (SIM_AIS also replaces vessels now and then)
-    closest = {k: float(np.linalg.norm(own[:, None, :] - track[None], axis=-1).min())
-               for k, track in ais.items()}
+    # Each vessel from its first report on (less a second: AP_AIS sends it within one): SIM_AIS
+    # spawns vessels anywhere round the boat, now and then on water the boat had left (one
+    # first heard 92 m off was 15.7 m from where the boat had been 40 s before).
+    closest = {k: float(np.linalg.norm(own[seen, None, :] - track[None], axis=-1).min())
+               for k, track in ais.items() if (seen := own_t >= first[k] - 1.0).any()}
     print("real SITL AIS flight:", {
         "vessels_m": {k: (round(p[0]), round(p[1])) for k, p in vessels.items()},
         "target": target, "range_m": round(ranges[target]),
