@@ -136,8 +136,10 @@ def test_collinear_on_the_real_autopilot_judged_on_simstate(tmp_path, sitl_dir):
     assert r["collisions"] == 0 and r["collision_events"] == []
     path = np.array(r["path"])
     # The truth is SIMSTATE at its requested 20 Hz of sim time (the service's link streams
-    # positions at 10 Hz), from where SITL booted, the scenario's start, to the goal.
-    assert len(path) == pytest.approx(r["sim_s"] * 1e6 / TRUTH_INTERVAL_US, rel=0.15)
+    # positions at 10 Hz), from where SITL booted, the scenario's start, to the goal. A SITL
+    # short of CPU sends fewer (85 % of them in a full run beside other work), never more.
+    expected = r["sim_s"] * 1e6 / TRUTH_INTERVAL_US
+    assert 0.7 * expected < len(path) < 1.15 * expected
     assert np.hypot(*(path[0] - sc.start)) < 1.0
     assert r["final_error"] == pytest.approx(float(np.hypot(*(path[-1] - sc.goal))))
     assert r["final_error"] < 10.0

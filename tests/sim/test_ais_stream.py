@@ -14,12 +14,8 @@ mock's are the scenario's.
 from __future__ import annotations
 
 import math
-import os
-import signal
-import subprocess
 import time
 from collections import defaultdict
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +27,6 @@ from usv_guidance.planner.traffic import Vessel
 from usv_guidance.sim import MockSitl
 from usv_guidance.sim.ais import STATIC_INTERVAL_S, report_interval_s, vessel_mmsi
 
-SITL_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "ardupilot-sitl"
 SPEEDUP = 20
 _ATTITUDE = mav.MAVLINK_MSG_ID_ATTITUDE
 _BARE_FLAGS = mav.AIS_FLAGS_VALID_VELOCITY | mav.AIS_FLAGS_VALID_TURN_RATE
@@ -49,10 +44,20 @@ class Probe:
 
 class _Client:
     def __init__(self, url: str) -> None:
-        self.conn = mavutil.mavlink_connection(url, source_system=255, source_component=190,
-                                               dialect="ardupilotmega")
-        if self.conn.wait_heartbeat(timeout=30) is None:
-            raise AssertionError(f"no heartbeat on {url}")
+        for attempt in range(3):
+            self.conn = mavutil.mavlink_connection(url, source_system=255, source_component=190,
+                                                   dialect="ardupilotmega")
+            try:
+                if self.conn.wait_heartbeat(timeout=30) is None:
+                    raise AssertionError(f"no heartbeat on {url}")
+                break
+            except ConnectionResetError:
+                # SITL's SERIAL0, just probed by the launcher's readiness check, can reset
+                # the next client while it re-listens (seen under load): connect again
+                self.conn.close()
+                if attempt == 2:
+                    raise
+                time.sleep(1.0)
         self.target = self.conn.target_system
         self.t_s = 0.0  # the autopilot's time_boot_ms, as last seen
         self.acks: list = []
@@ -166,37 +171,11 @@ def test_mock_ais_stream_as_the_real_autopilot() -> None:
 
 # ---------------------------------------------------------------------- the real SITL
 @pytest.fixture
-def real_ais_sitl(tmp_path: Path) -> Iterator[str]:
-    """The real Rover SITL with simulated AIS traffic, on an instance of its own."""
-    start = SITL_DIR / "start-boat"
-    if not start.is_file():
-        pytest.skip(f"real ArduPilot SITL not found at {SITL_DIR}: the real-SITL AIS "
-                    "comparison is NOT run")
-    instance = 40 + os.getpid() % 40
-    cmd = [str(start), "-I", str(instance), "-S", str(SPEEDUP), "--workdir", str(tmp_path),
-           "--param", str(SITL_DIR / "ais.parm"), "--", "--serial5=sim:AIS"]
-    with open(tmp_path / "sitl.log", "wb") as log:
-        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log,
-                                stderr=subprocess.STDOUT, start_new_session=True)
-        try:
-            url = f"tcp:127.0.0.1:{5760 + 10 * instance}"
-            deadline = time.monotonic() + 30
-            while True:  # the port opens a moment after the process starts
-                try:
-                    mavutil.mavlink_connection(url).close()
-                    break
-                except OSError:
-                    if time.monotonic() > deadline or proc.poll() is not None:
-                        raise AssertionError((tmp_path / "sitl.log").read_text()[-2000:]) from None
-                    time.sleep(0.2)
-            yield url
-        finally:
-            os.killpg(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=5)
+def real_ais_sitl(real_sitl, sitl_dir: Path) -> str:
+    """The real Rover SITL with simulated AIS traffic, on an instance of its own (the shared
+    fixture's: a free one, never another test's)."""
+    return real_sitl(speedup=SPEEDUP, params=[sitl_dir / "ais.parm"],
+                     extra_args=["--serial5=sim:AIS"]).url
 
 
 @pytest.mark.sitl
