@@ -7,11 +7,7 @@ from __future__ import annotations
 
 import math
 import os
-import signal
-import subprocess
 import time
-from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -269,9 +265,6 @@ def test_auto_drives_straight_through_an_obstacle_and_the_truth_records_the_cont
 
 
 # ---------------------------------------------------------------------- the real SITL
-SITL_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "ardupilot-sitl"
-BOAT_PARM = Path(__file__).resolve().parents[2] / "sitl" / "boat.parm"
-SITL_INSTANCE = 7  # ports 5830..5833: apart from other tests' SITLs
 # How far each stretch's time may differ from the real SITL's. AR_WPNav flies mission legs on
 # jerk-limited S-curves that start from rest and whose clock waits for the boat; the mock flies
 # them with GUIDED's input shaping and turns at speed, so it is quicker where a leg starts with
@@ -283,27 +276,10 @@ LEG_TOLERANCE = {"start->WP1": 0.07, "GUIDED->detour1": 0.12, "GUIDED->detour2":
 
 
 @pytest.fixture
-def real_sitl(tmp_path: Path) -> Iterator[str]:
-    """Start the shared real Rover SITL (motorboat, sitl/boat.parm) on its own instance in a
-    scratch directory; yields its SERIAL0 URL; killed afterwards."""
-    start = SITL_DIR / "start-boat"
-    if not start.is_file():
-        pytest.skip(f"real SITL NOT run: no {start}")
-    log = (tmp_path / "sitl.log").open("w")
-    proc = subprocess.Popen(
-        [str(start), "-I", str(SITL_INSTANCE), "-S", os.environ.get("SITL_SPEEDUP", "20"),
-         "--param", str(BOAT_PARM), "--workdir", str(tmp_path / "sitl")],
-        stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        yield f"tcp:127.0.0.1:{5760 + 10 * SITL_INSTANCE}"
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(10)
-        log.close()
+def auto_sitl(real_sitl) -> str:
+    """The real Rover SITL (motorboat, sitl/boat.parm, booted at CMAC facing north) on a free
+    instance of the shared fixture; its SERIAL0 URL."""
+    return real_sitl(speedup=float(os.environ.get("SITL_SPEEDUP", "20"))).url
 
 
 def _connect(url: str) -> SitlLink:
@@ -318,9 +294,9 @@ def _connect(url: str) -> SitlLink:
 
 
 @pytest.mark.sitl
-def test_the_same_auto_assist_flight_on_mock_and_real_sitl(real_sitl: str) -> None:
+def test_the_same_auto_assist_flight_on_mock_and_real_sitl(auto_sitl: str) -> None:
     mock = fly(MockLink(make()[1]), Record())
-    link = _connect(real_sitl)
+    link = _connect(auto_sitl)
     real = Record()
     try:
         fly(link, real, wall_timeout_s=400)
