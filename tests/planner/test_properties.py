@@ -80,17 +80,22 @@ def configs(draw: st.DrawFn) -> PlannerConfig:
     )
 
 
-def _escape_budget(cfg: PlannerConfig) -> int:
-    """Steps an escape may last: the swarm's target, or the boundary-following fallback's."""
-    return max(cfg.escape.max_steps, getattr(cfg.escape, "follow_max_steps", 0))
+def _escape_budget(cfg: PlannerConfig, planner) -> int:  # noqa: ANN001
+    """Steps an escape may last: the swarm's target, the boundary-following fallback's, or a
+    visibility route's (its own length in steps on top of the follow budget)."""
+    own = getattr(planner, "escape_budget", None) or 0
+    return max(cfg.escape.max_steps, getattr(cfg.escape, "follow_max_steps", 0), own)
 
 
 def _free(obstacles: Obstacles, p: np.ndarray) -> bool:
     return not len(obstacles) or bool(obstacles.clearance(p) > 0.0)
 
 
-def _fly(name: str, cfg: PlannerConfig, obstacles: Obstacles, start, goal, seed: int):  # noqa: ANN001, ANN202
+def _fly(name: str, cfg: PlannerConfig, obstacles: Obstacles, start, goal, seed: int,  # noqa: ANN001, ANN202
+         planners: list | None = None):  # noqa: ANN001
     planner = make_planner(name, cfg, obstacles, goal, seed=seed)
+    if planners is not None:
+        planners.append(planner)
     q = np.array(start, dtype=float)
     for _ in range(STEPS):
         step = planner.step(q)
@@ -115,7 +120,9 @@ def test_planner_steps_are_finite_safe_and_bounded(name, obstacles, start, goal,
     trap_at: int | None = None
     budget_iters = max(cfg.pso.iterations, cfg.pso.severe_iterations)
     budget_particles = max(cfg.pso.particles, cfg.pso.severe_particles)
-    for k, (q, step) in enumerate(_fly(name, cfg, obstacles, start, goal, seed)):
+    planners: list = []
+    budget = 0
+    for k, (q, step) in enumerate(_fly(name, cfg, obstacles, start, goal, seed, planners)):
         for arr in (step.direction, step.next_point, step.force):
             assert arr.shape == (2,) and np.isfinite(arr).all(), (k, step)
         norm = float(np.hypot(*step.direction))
@@ -132,6 +139,7 @@ def test_planner_steps_are_finite_safe_and_bounded(name, obstacles, start, goal,
             assert math.isfinite(ev.pso_time_s) and ev.pso_time_s >= 0
             if ev.kind == "trap_detected":
                 trap_at = ev.step
+                budget = _escape_budget(cfg, planners[0])
                 if name.startswith("improved"):
                     assert ev.iterations <= budget_iters and ev.particles <= budget_particles
             elif ev.kind == "escape_ended":
@@ -139,7 +147,7 @@ def test_planner_steps_are_finite_safe_and_bounded(name, obstacles, start, goal,
                 trap_at = None
         if trap_at is not None and name != "traditional":
             # released on the step after its budget at the latest (step 9's last rule)
-            assert k - trap_at <= _escape_budget(cfg) + 1, (k, trap_at)
+            assert k - trap_at <= budget + 1, (k, trap_at, budget)
 
 
 @SETTINGS

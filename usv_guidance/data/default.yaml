@@ -77,7 +77,9 @@ planner:
                              # on random fields) or "boundary": tangent-bug boundary following, map-free (1.10 x)
     revisit_radius_m: 30.0   # a trap this close to an earlier one on the leg is a repeat
     follow_distance_m: 8.0   # boundary-following stand-off, m (tuned on random fields: 1.10 vs 1.13 at 15 m)
-    follow_max_steps: 1500   # a boundary follow still running after this many steps has failed
+    follow_max_steps: 1500   # a boundary follow still running after this many steps has failed; a visibility
+                             # route gets its own length in steps on top (a fixed 1500 failed routes round
+                             # real coasts' long islands half-way, 7.5 km in, and the field went back into the bays)
     route_max_expansions: 4000 # visibility route: A* node expansions allowed per route (bounds the search's
                              # time; random fields need < 100; a real coast's way round a 10 km island needs
                              # more: at 400 two of 24 coastline pairs fell back to boundary following and

@@ -253,6 +253,7 @@ class _Escape:
     follow_side: int = 0  # +1 / -1: following the boundary (the fallback), 0: not
     rho_g_start: float = 0.0
     route: list[np.ndarray] | None = None  # visibility fallback: the vertices still ahead
+    budget: int = 0  # steps this escape may last (0: the config's for its kind)
     to_goal: bool = False  # the route ends at the goal itself (a limit cycle's way out)
     cause: str = "local_minimum"
 
@@ -489,9 +490,35 @@ class Planner:
             self.obstacles.segment_clearance(q, self.goal)
         ) > cfg.escape.follow_distance_m:
             return "force_turned"
-        if self._k - esc.start_step >= cfg.escape.follow_max_steps:
+        if self._k - esc.start_step >= esc.budget:
             return "failed"
         return None
+
+    @property
+    def escape_budget(self) -> int | None:
+        """Steps the escape in progress may last before it fails (None: no escape)."""
+        esc = self._escape
+        if esc is None:
+            return None
+        cfg = self.config.escape
+        if esc.budget:
+            return esc.budget
+        return cfg.follow_max_steps if esc.follow_side else cfg.max_steps
+
+    def _route_escape(self, q: np.ndarray, u: float, score: float, severe: bool,
+                      route: list[np.ndarray], *, to_goal: bool = False) -> _Escape:
+        """An escape along ``route`` (its vertices after q), with a budget of its own length.
+
+        A route is a plan of known length L: it is given L / step_m steps to fly it plus
+        ``follow_max_steps`` for what the turn limit and the safety step add. A fixed budget
+        failed routes round the long islands of real coasts half-way (7.5 km at the default
+        1500 steps), and the field then led back into the bays the route was leading round.
+        """
+        pts = np.vstack([q, *route])
+        length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        budget = self.config.escape.follow_max_steps + math.ceil(length / self.config.step_m)
+        return _Escape(q, u, self._k, score, severe, 0, 0, 0.0, route[0], None, 0.0,
+                       route=route, to_goal=to_goal, budget=budget)
 
     def _end_escape(self, q: np.ndarray, t: float, outcome: str) -> list[EscapeEvent]:
         esc = self._escape
@@ -676,9 +703,9 @@ class ImprovedPlanner(Planner):
                                      reading=self.config.trap.enclosure_reading)
                 self._enclosure = sector.score
                 self._traps.append(q)
-                self._escape = _Escape(
-                    q, u, self._k, sector.score, sector.score > self.config.trap.severe_enclosure,
-                    0, 0, 0.0, route[0], None, 0.0, route=route, to_goal=True)
+                self._escape = self._route_escape(
+                    q, u, sector.score, sector.score > self.config.trap.severe_enclosure, route,
+                    to_goal=True)
                 return [self._event("trap_detected", q, t, self._escape, None)]
         return self._on_trap(q, u, f, t)
 
@@ -688,8 +715,7 @@ class ImprovedPlanner(Planner):
         if self.config.escape.fallback == "visibility":
             route = self._route(q)
             if route is not None:
-                esc = _Escape(q, u, self._k, score, severe, 0, 0, 0.0, route[0], None, 0.0,
-                              route=route)
+                esc = self._route_escape(q, u, score, severe, route)
                 self._escape = esc
                 return [self._event("trap_detected", q, t, esc, None)]
         dist, normal = self.obstacles.nearest(q)
