@@ -82,6 +82,9 @@ def test_clear_forgets() -> None:
 
 @pytest.mark.parametrize("seed", [248])
 def test_dense_field_orbit_near_the_goal_is_escaped(cfg, seed: int) -> None:  # type: ignore[no-untyped-def]
+    # The seed was found with repeats judged by radius (escape.repeat_scope: radius); with the
+    # default (any trap after the leg's first is a repeat) the route gets there before any orbit.
+    cfg = replace(cfg, escape=replace(cfg.escape, repeat_scope="radius"))
     sc = suites.random_field(seed, 50, 80, polygons=False)
     r = run("improved", cfg, sc.obstacles, sc.start, sc.goals)
     assert r.reached and r.collisions == 0

@@ -54,3 +54,33 @@ def test_route_budget_is_its_length_in_steps_plus_the_follow_budget() -> None:
     pts = np.vstack([esc.minimum, *esc.route])
     length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
     assert p.escape_budget == CFG.escape.follow_max_steps + math.ceil(length / CFG.step_m)
+
+
+def _escape_kinds(events):  # noqa: ANN001, ANN202
+    """Per trap: 'swarm' (particles) or 'route' (none), with its position."""
+    return [("swarm" if e.particles else "route", np.asarray(e.position))
+            for e in events if e.kind == "trap_detected"]
+
+
+def test_repeat_scope_leg_routes_the_second_trap_of_a_leg_wherever_it_is() -> None:
+    # Gate 30 m wide, 80 m off the line: the swarm's target gets the vessel out of the first
+    # minimum and into a second one 83 m on, beyond the 30 m revisit radius.
+    sc = next(s for s in suites.trap_set() if s.name == "gate_w30_o80")
+    radius = replace(CFG, escape=replace(CFG.escape, repeat_scope="radius"))
+    a = run("improved", radius, sc.obstacles, sc.start, sc.goals)
+    b = run("improved", CFG, sc.obstacles, sc.start, sc.goals)
+    ka, kb = _escape_kinds(a.events), _escape_kinds(b.events)
+    assert ka[0][0] == kb[0][0] == "swarm"  # the leg's first trap: the paper's escape
+    assert np.allclose(ka[0][1], kb[0][1])
+    assert float(np.hypot(*(ka[1][1] - ka[0][1]))) > radius.escape.revisit_radius_m
+    assert ka[1][0] == "swarm" and kb[1][0] == "route"
+    assert a.reached and b.reached and a.collisions == b.collisions == 0
+    assert b.path_length < a.path_length
+
+
+def test_a_new_leg_starts_with_the_swarm_again() -> None:
+    sc = next(s for s in suites.trap_set() if s.name == "gate_w30_o80")
+    p = make_planner("improved", CFG, sc.obstacles, sc.goals[0])
+    p._traps.append(np.array([1.0, 2.0]))
+    p.set_goal(sc.goals[0])
+    assert p._traps == []

@@ -75,7 +75,9 @@ planner:
     boundary_fallback: true  # improvement: a repeat trap (the swarm's target did not get out) falls back to ...
     fallback: visibility     # ... the shortest route on the known map (visibility graph; median path 1.06 x optimum
                              # on random fields) or "boundary": tangent-bug boundary following, map-free (1.10 x)
-    revisit_radius_m: 30.0   # a trap this close to an earlier one on the leg is a repeat
+    repeat_scope: leg        # which trap is a repeat: any after the leg's first (leg), or one within
+                             # revisit_radius_m of an earlier one (radius; real coasts: the next bay was km on)
+    revisit_radius_m: 30.0   # repeat_scope radius: a trap this close to an earlier one on the leg is a repeat
     follow_distance_m: 8.0   # boundary-following stand-off, m (tuned on random fields: 1.10 vs 1.13 at 15 m)
     follow_max_steps: 1500   # a boundary follow still running after this many steps has failed; a visibility
                              # route gets its own length in steps on top (a fixed 1500 failed routes round

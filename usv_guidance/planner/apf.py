@@ -42,6 +42,7 @@ from .visibility import VisibilityGraph
 
 __all__ = [
     "PLANNERS",
+    "REPEAT_SCOPES",
     "PlannerConfig",
     "TrapParams",
     "EscapeParams",
@@ -55,6 +56,10 @@ __all__ = [
 ]
 
 PLANNERS = ("improved", "improved-paper", "traditional", "sa")
+
+# Which earlier traps make a trap a repeat (``escape.repeat_scope``): any on this leg, or one
+# within ``escape.revisit_radius_m``.
+REPEAT_SCOPES = ("leg", "radius")
 
 # A segment closer than this to an obstacle touches it: the clearance of a segment aimed through
 # a point obstacle comes out as rounding residue (~1e-17 m), not 0.
@@ -93,6 +98,7 @@ class EscapeParams:
     redetect: bool = True
     boundary_fallback: bool = True
     fallback: str = field(default="visibility", metadata={"choices": ("boundary", "visibility")})
+    repeat_scope: str = field(default="leg", metadata={"choices": REPEAT_SCOPES})
     revisit_radius_m: float = field(default=30.0, metadata={"min": 0.0})
     follow_distance_m: float = field(default=8.0, metadata={"min": 0.0, "min_exclusive": True})
     follow_max_steps: int = field(default=1500, metadata={"min": 1})
@@ -641,9 +647,14 @@ class ImprovedPlanner(Planner):
     def _on_trap(self, q: np.ndarray, u: float, f: np.ndarray, t: float) -> list[EscapeEvent]:
         """Steps 2-7: enclosure, escalation, tangent sector, seeded swarm, gbest as target.
 
-        With ``escape.boundary_fallback``, a trap within ``revisit_radius_m`` of an earlier one
-        on this leg means the virtual target did not get the vessel out: it follows the
-        obstacle boundary instead (a tangent-bug-like improvement on the paper).
+        With ``escape.boundary_fallback``, a repeat trap means the virtual target did not get
+        the vessel clear: it takes the fallback instead (the visibility route, or a
+        tangent-bug-like boundary follow; an improvement on the paper). A repeat is any trap
+        after the first on this leg (``escape.repeat_scope: leg``) or one within
+        ``revisit_radius_m`` of an earlier one (``radius``). On a real coast a swarm target
+        that got the vessel out of one bay led it into the next (on the coastline bench half the
+        pairs' second traps lay 60 m - 2.9 km from their first), and every dive into a bay
+        costs its depth twice; the leg's first trap is still the paper's escape.
         """
         cfg = self.config
         pso = cfg.pso
@@ -651,8 +662,8 @@ class ImprovedPlanner(Planner):
                              reading=cfg.trap.enclosure_reading)
         severe = sector.score > cfg.trap.severe_enclosure
         self._enclosure = sector.score
-        revisit = any(float(np.hypot(*(q - p))) <= cfg.escape.revisit_radius_m
-                      for p in self._traps)
+        revisit = bool(self._traps) if cfg.escape.repeat_scope == "leg" else any(
+            float(np.hypot(*(q - p))) <= cfg.escape.revisit_radius_m for p in self._traps)
         self._traps.append(q)
         if cfg.escape.boundary_fallback and revisit and len(self.obstacles):
             return self._start_follow(q, u, t, sector.score, severe)
