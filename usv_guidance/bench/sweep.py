@@ -180,6 +180,9 @@ OPTIONS: dict[str, tuple[Any, ...]] = {
     # The route's A* budget: real coastlines' long ways round need more than random fields
     # (4000 chosen by this table over 400, the earlier default).
     "escape.route_max_expansions": (4000, 400),
+    # Which trap is a repeat (the fallback's cue): any after the leg's first, or one near an
+    # earlier one (the earlier rule; real coasts' next trap was often kilometres on).
+    "escape.repeat_scope": ("leg", "radius"),
 }
 
 
