@@ -5,14 +5,14 @@ potential field method" (Ship Science and Technology 48(4)). ``improved`` is the
 the improved repulsion of Eq. (8)-(11) and, in a local minimum, the PSO virtual target of
 section 2.2-2.3 (steps 1-9, Eq. (12)-(15)), with named improvements on by default: a potential
 bump on each escaped minimum (``escape.remember_minima``), targets visible from the minimum
-(``escape.line_of_sight``) and beyond the release distance (``escape.target_beyond_release``),
-a fallback when a trap repeats where the swarm's target failed (``escape.boundary_fallback``:
+(``escape.line_of_sight``) and beyond the release distance (``escape.target_beyond_release``), a
+fallback when a trap repeats on the leg after the swarm's target (``escape.boundary_fallback``:
 the visibility-graph route on the known map, or tangent-bug boundary following,
-``escape.fallback``), a step that never enters an obstacle (``safety.enabled``), a commanded
-turn of at most ``max_turn_deg`` per step, Eq. (14) read on the repelling boundary
-(``trap.enclosure_reading: boundary``) and a limit-cycle test beside step 1's
-(``trap.limit_cycle``: an orbit escaped by the route to the goal); ``improved-paper`` switches
-them off and is the paper's behaviour.
+``escape.fallback``; which trap is a repeat: ``escape.repeat_scope``), a step that never enters
+an obstacle (``safety.enabled``), a commanded turn of at most ``max_turn_deg`` per step, Eq.
+(14) read on the repelling boundary (``trap.enclosure_reading: boundary``) and a limit-cycle
+test beside step 1's (``trap.limit_cycle``: an orbit escaped by the route to the goal);
+``improved-paper`` switches them off and is the paper's behaviour.
 ``traditional`` is the plain APF of Eq. (1)-(7), which honestly stalls in the paper's traps.
 ``sa`` is the APF with a simulated-annealing escape after the paper's ref. [14] (Zhao et al.
 2022).
