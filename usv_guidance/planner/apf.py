@@ -5,14 +5,14 @@ potential field method" (Ship Science and Technology 48(4)). ``improved`` is the
 the improved repulsion of Eq. (8)-(11) and, in a local minimum, the PSO virtual target of
 section 2.2-2.3 (steps 1-9, Eq. (12)-(15)), with named improvements on by default: a potential
 bump on each escaped minimum (``escape.remember_minima``), targets visible from the minimum
-(``escape.line_of_sight``) and beyond the release distance (``escape.target_beyond_release``),
-a fallback when a trap repeats where the swarm's target failed (``escape.boundary_fallback``:
+(``escape.line_of_sight``) and beyond the release distance (``escape.target_beyond_release``), a
+fallback when a trap repeats on the leg after the swarm's target (``escape.boundary_fallback``:
 the visibility-graph route on the known map, or tangent-bug boundary following,
-``escape.fallback``), a step that never enters an obstacle (``safety.enabled``), a commanded
-turn of at most ``max_turn_deg`` per step, Eq. (14) read on the repelling boundary
-(``trap.enclosure_reading: boundary``) and a limit-cycle test beside step 1's
-(``trap.limit_cycle``: an orbit escaped by the route to the goal); ``improved-paper`` switches
-them off and is the paper's behaviour.
+``escape.fallback``; which trap is a repeat: ``escape.repeat_scope``), a step that never enters
+an obstacle (``safety.enabled``), a commanded turn of at most ``max_turn_deg`` per step, Eq.
+(14) read on the repelling boundary (``trap.enclosure_reading: boundary``) and a limit-cycle
+test beside step 1's (``trap.limit_cycle``: an orbit escaped by the route to the goal);
+``improved-paper`` switches them off and is the paper's behaviour.
 ``traditional`` is the plain APF of Eq. (1)-(7), which honestly stalls in the paper's traps.
 ``sa`` is the APF with a simulated-annealing escape after the paper's ref. [14] (Zhao et al.
 2022).
@@ -42,6 +42,7 @@ from .visibility import VisibilityGraph
 
 __all__ = [
     "PLANNERS",
+    "REPEAT_SCOPES",
     "PlannerConfig",
     "TrapParams",
     "EscapeParams",
@@ -55,6 +56,10 @@ __all__ = [
 ]
 
 PLANNERS = ("improved", "improved-paper", "traditional", "sa")
+
+# Which earlier traps make a trap a repeat (``escape.repeat_scope``): any on this leg, or one
+# within ``escape.revisit_radius_m``.
+REPEAT_SCOPES = ("leg", "radius")
 
 # A segment closer than this to an obstacle touches it: the clearance of a segment aimed through
 # a point obstacle comes out as rounding residue (~1e-17 m), not 0.
@@ -93,6 +98,7 @@ class EscapeParams:
     redetect: bool = True
     boundary_fallback: bool = True
     fallback: str = field(default="visibility", metadata={"choices": ("boundary", "visibility")})
+    repeat_scope: str = field(default="leg", metadata={"choices": REPEAT_SCOPES})
     revisit_radius_m: float = field(default=30.0, metadata={"min": 0.0})
     follow_distance_m: float = field(default=8.0, metadata={"min": 0.0, "min_exclusive": True})
     follow_max_steps: int = field(default=1500, metadata={"min": 1})
@@ -253,6 +259,7 @@ class _Escape:
     follow_side: int = 0  # +1 / -1: following the boundary (the fallback), 0: not
     rho_g_start: float = 0.0
     route: list[np.ndarray] | None = None  # visibility fallback: the vertices still ahead
+    budget: int = 0  # steps this escape may last (0: the config's for its kind)
     to_goal: bool = False  # the route ends at the goal itself (a limit cycle's way out)
     cause: str = "local_minimum"
 
@@ -489,9 +496,35 @@ class Planner:
             self.obstacles.segment_clearance(q, self.goal)
         ) > cfg.escape.follow_distance_m:
             return "force_turned"
-        if self._k - esc.start_step >= cfg.escape.follow_max_steps:
+        if self._k - esc.start_step >= esc.budget:
             return "failed"
         return None
+
+    @property
+    def escape_budget(self) -> int | None:
+        """Steps the escape in progress may last before it fails (None: no escape)."""
+        esc = self._escape
+        if esc is None:
+            return None
+        cfg = self.config.escape
+        if esc.budget:
+            return esc.budget
+        return cfg.follow_max_steps if esc.follow_side else cfg.max_steps
+
+    def _route_escape(self, q: np.ndarray, u: float, score: float, severe: bool,
+                      route: list[np.ndarray], *, to_goal: bool = False) -> _Escape:
+        """An escape along ``route`` (its vertices after q), with a budget of its own length.
+
+        A route is a plan of known length L: it is given L / step_m steps to fly it plus
+        ``follow_max_steps`` for what the turn limit and the safety step add. A fixed budget
+        failed routes round the long islands of real coasts half-way (7.5 km at the default
+        1500 steps), and the field then led back into the bays the route was leading round.
+        """
+        pts = np.vstack([q, *route])
+        length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        budget = self.config.escape.follow_max_steps + math.ceil(length / self.config.step_m)
+        return _Escape(q, u, self._k, score, severe, 0, 0, 0.0, route[0], None, 0.0,
+                       route=route, to_goal=to_goal, budget=budget)
 
     def _end_escape(self, q: np.ndarray, t: float, outcome: str) -> list[EscapeEvent]:
         esc = self._escape
@@ -614,9 +647,14 @@ class ImprovedPlanner(Planner):
     def _on_trap(self, q: np.ndarray, u: float, f: np.ndarray, t: float) -> list[EscapeEvent]:
         """Steps 2-7: enclosure, escalation, tangent sector, seeded swarm, gbest as target.
 
-        With ``escape.boundary_fallback``, a trap within ``revisit_radius_m`` of an earlier one
-        on this leg means the virtual target did not get the vessel out: it follows the
-        obstacle boundary instead (a tangent-bug-like improvement on the paper).
+        With ``escape.boundary_fallback``, a repeat trap means the virtual target did not get
+        the vessel clear: it takes the fallback instead (the visibility route, or a
+        tangent-bug-like boundary follow; an improvement on the paper). A repeat is any trap
+        after the first on this leg (``escape.repeat_scope: leg``) or one within
+        ``revisit_radius_m`` of an earlier one (``radius``). On a real coast a swarm target
+        that got the vessel out of one bay led it into the next (on the coastline bench half the
+        pairs' second traps lay 60 m - 2.9 km from their first), and every dive into a bay
+        costs its depth twice; the leg's first trap is still the paper's escape.
         """
         cfg = self.config
         pso = cfg.pso
@@ -624,8 +662,8 @@ class ImprovedPlanner(Planner):
                              reading=cfg.trap.enclosure_reading)
         severe = sector.score > cfg.trap.severe_enclosure
         self._enclosure = sector.score
-        revisit = any(float(np.hypot(*(q - p))) <= cfg.escape.revisit_radius_m
-                      for p in self._traps)
+        revisit = bool(self._traps) if cfg.escape.repeat_scope == "leg" else any(
+            float(np.hypot(*(q - p))) <= cfg.escape.revisit_radius_m for p in self._traps)
         self._traps.append(q)
         if cfg.escape.boundary_fallback and revisit and len(self.obstacles):
             return self._start_follow(q, u, t, sector.score, severe)
@@ -676,9 +714,9 @@ class ImprovedPlanner(Planner):
                                      reading=self.config.trap.enclosure_reading)
                 self._enclosure = sector.score
                 self._traps.append(q)
-                self._escape = _Escape(
-                    q, u, self._k, sector.score, sector.score > self.config.trap.severe_enclosure,
-                    0, 0, 0.0, route[0], None, 0.0, route=route, to_goal=True)
+                self._escape = self._route_escape(
+                    q, u, sector.score, sector.score > self.config.trap.severe_enclosure, route,
+                    to_goal=True)
                 return [self._event("trap_detected", q, t, self._escape, None)]
         return self._on_trap(q, u, f, t)
 
@@ -688,8 +726,7 @@ class ImprovedPlanner(Planner):
         if self.config.escape.fallback == "visibility":
             route = self._route(q)
             if route is not None:
-                esc = _Escape(q, u, self._k, score, severe, 0, 0, 0.0, route[0], None, 0.0,
-                              route=route)
+                esc = self._route_escape(q, u, score, severe, route)
                 self._escape = esc
                 return [self._event("trap_detected", q, t, esc, None)]
         dist, normal = self.obstacles.nearest(q)
