@@ -76,3 +76,29 @@ def test_segments_clear_agrees_with_segment_clearance() -> None:
         got = segments_clear(sc.obstacles, a, b, need)
         np.testing.assert_array_equal(got[decided], (clear >= need)[decided])
         assert got.any() and (~got).any()
+
+
+@pytest.mark.parametrize("clearance", [0.5, 4.0, 12.0])
+def test_the_shapely_bands_decide_only_what_the_exact_test_would(clearance: float) -> None:
+    """Node-to-node edges decided by the prepared buffers (blocked: meets the inner band;
+    free: misses the outer) get the exact segment test's verdict, grazing ones and large
+    circles (whose chords cut deepest) included; the rest are left to the exact test."""
+    rng = np.random.default_rng(3)
+    square = np.array([[0.0, 0.0], [60.0, 0.0], [60.0, 40.0], [0.0, 40.0]])
+    obs = Obstacles(np.array([[300.0, 300.0], [-200.0, 150.0]]), np.array([180.0, 25.0]),
+                    (square, square[:, ::-1] * 1.5 + [-150.0, -250.0]))
+    graph = VisibilityGraph(obs, clearance)
+    a = rng.uniform(-600.0, 600.0, (4000, 2))
+    b = rng.uniform(-600.0, 600.0, (4000, 2))
+    # grazing: segments tangent to the big circle at about the clearance, either side of it
+    t = rng.uniform(0.0, 2 * math.pi, 600)
+    r = 180.0 + clearance + rng.uniform(-0.05, 0.05, 600)
+    foot = obs.centers[0] + r[:, None] * np.c_[np.cos(t), np.sin(t)]
+    along = np.c_[-np.sin(t), np.cos(t)] * 40.0
+    a, b = np.vstack([a, foot - along]), np.vstack([b, foot + along])
+    ends_clear = (obs.clearance(a) >= clearance) & (obs.clearance(b) >= clearance)
+    a, b = a[ends_clear], b[ends_clear]  # as nodes are
+    exact = segments_clear(obs, a, b, clearance)
+    ok, sure = np.array([graph._sure(a[i], b[i:i + 1]) for i in range(len(a))])[:, :, 0].T
+    assert (ok[sure] == exact[sure]).all()
+    assert sure.mean() > 0.8  # most (the grazing ones, an eighth, are meant to be left)

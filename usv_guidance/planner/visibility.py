@@ -49,6 +49,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import shapely
 
 from .geometry import (
     outline_distance,
@@ -115,6 +116,7 @@ class VisibilityGraph:
         # Per expanded node: which other nodes were tested, and the verdicts.
         self._tested: dict[int, np.ndarray] = {}
         self._ok: dict[int, np.ndarray] = {}
+        self._bands: tuple[Any, Any] | None = None  # see _sure
 
     # ------------------------------------------------------------------ queries
     def shortest_path(self, start: Any, goal: Any, *,
@@ -250,10 +252,30 @@ class VisibilityGraph:
         ok_all = self._ok[i]
         new = cand[tan & ~tested[cand]]
         if len(new):
-            ok_all[new] = sub.free(np.broadcast_to(pu, (len(new), 2)), self.nodes[new],
-                                   self.clearance)
+            ok, sure = self._sure(pu, self.nodes[new])
+            unsure = new[~sure]
+            ok[~sure] = sub.free(np.broadcast_to(pu, (len(unsure), 2)), self.nodes[unsure],
+                                 self.clearance)
+            ok_all[new] = ok
             tested[new] = True
         return tan & ok_all[cand], len(new)
+
+    def _sure(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ok, sure) for node-to-node edges a -> b (E, 2), from two prepared shapely buffers
+        of the obstacles: one a little inside the clearance band (a segment that meets it
+        comes closer than the clearance: blocked), one a little outside (one that misses it
+        keeps the clearance: free). Only the segments in between (``~sure``) need the exact
+        test, so the verdicts are the exact test's; on long routes round real coasts nearly
+        every edge is decided here (GEOS's prepared index, instead of every edge of every
+        piece whose bounding circle the segment meets: 2.5 s a search on Kornati)."""
+        if self._bands is None:
+            self._bands = _clearance_bands(self.obstacles, self.clearance)
+        inner, outer = self._bands
+        segs = shapely.linestrings(np.stack([np.broadcast_to(a, b.shape), b], axis=1))
+        free = ~shapely.intersects(outer, segs)
+        sure = free.copy()
+        sure[~free] = shapely.intersects(inner, segs[~free])
+        return free, sure
 
     def _tangent(self, idx: np.ndarray, d: np.ndarray) -> np.ndarray:
         """Whether the line from node idx along d (E, 2) leaves both outline neighbours of the
@@ -326,6 +348,37 @@ class _Blockers:
 
 
 _BLOCKERS: weakref.WeakKeyDictionary[Obstacles, _Blockers] = weakref.WeakKeyDictionary()
+
+
+# Buffers approximate arcs by chords inside the true offset curve: with this many segments a
+# quarter circle, a chord lies within r * (1 - cos(pi / 64)) = 0.0012 r of the arc.
+_QUAD_SEGS = 16
+_CHORD = 1.0 - math.cos(math.pi / (4 * _QUAD_SEGS))
+
+
+def _clearance_bands(obstacles: Obstacles, c: float) -> tuple[Any, Any]:
+    """Prepared shapely geometries of the obstacles grown by just under and just over ``c``
+    (see :meth:`VisibilityGraph._sure`).
+
+    A buffer's polygon lies inside the true offset curve (its chords cut the arcs) and within
+    a factor cos(pi / 64) of its radius. So the inner band starts from circles inscribed in the
+    true ones and the outer from circles circumscribing them, and ``margin`` covers the chords
+    of the growth itself: anything meeting the inner band comes closer than c to an obstacle,
+    anything missing the outer stays farther than c.
+    """
+    polygons = [shapely.Polygon(poly) for poly in obstacles.polygons]
+
+    def land(scale: float) -> Any:
+        discs = [shapely.Point(p).buffer(float(r) * scale, quad_segs=_QUAD_SEGS)
+                 for p, r in zip(obstacles.centers, obstacles.radii, strict=True)]
+        return shapely.unary_union(discs + polygons)
+
+    margin = 1e-3 + 2.0 * _CHORD * (c + 1.0)
+    inner = land(1.0).buffer(max(c - _TOL - margin, 0.0), quad_segs=_QUAD_SEGS)
+    outer = land(1.0 / (1.0 - _CHORD)).buffer(c + margin, quad_segs=_QUAD_SEGS)
+    for g in (inner, outer):
+        shapely.prepare(g)
+    return inner, outer
 
 
 def segments_clear(obstacles: Obstacles, a: np.ndarray, b: np.ndarray, need: float
