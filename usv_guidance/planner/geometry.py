@@ -111,14 +111,19 @@ def segment_segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray,
     return np.where(hit, 0.0, dist)
 
 
+def _dot2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(u * v).sum(-1) over a last axis of 2, to the bit, in two operations."""
+    return u[..., 0] * v[..., 0] + u[..., 1] * v[..., 1]
+
+
 def _to_edges(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per edge, the vector from its nearest point to p (..., M, 2) and its square length."""
     ab = b - a
-    len2 = np.maximum((ab * ab).sum(-1), EPS)
+    len2 = np.maximum(_dot2(ab, ab), EPS)
     q = p[..., None, :]
-    t = np.clip(((q - a) * ab).sum(-1) / len2, 0.0, 1.0)
+    t = np.clip(_dot2(q - a, ab) / len2, 0.0, 1.0)
     diff = q - (a + t[..., None] * ab)
-    return diff, (diff * diff).sum(-1)
+    return diff, _dot2(diff, diff)
 
 
 def outline_nearest(p: np.ndarray, a: np.ndarray, b: np.ndarray
@@ -129,9 +134,14 @@ def outline_nearest(p: np.ndarray, a: np.ndarray, b: np.ndarray
     outside and away from it inside, i.e. it is the gradient of the signed distance.
     """
     diff, d2 = _to_edges(p, a, b)
-    k = d2.argmin(axis=-1)
-    best = np.take_along_axis(diff, k[..., None, None], axis=-2)[..., 0, :]
-    dist = np.sqrt(np.take_along_axis(d2, k[..., None], axis=-1)[..., 0])
+    # The nearest edge of each outline by flat indexing (take_along_axis costs more than the
+    # arithmetic for the one point of a planner step).
+    m = d2.shape[-1]
+    flat = d2.reshape(-1, m)
+    rows = np.arange(len(flat))
+    k = flat.argmin(axis=-1)
+    best = diff.reshape(-1, m, 2)[rows, k].reshape(*d2.shape[:-1], 2)
+    dist = np.sqrt(flat[rows, k]).reshape(d2.shape[:-1])
     inside = inside_outline(p, a, b)
     normal = unit(best, dist) * np.where(inside, -1.0, 1.0)[..., None]
     return np.where(inside, -dist, dist), normal
