@@ -40,10 +40,13 @@ def test_short_soak_keeps_resources_flat() -> None:
     assert len(steady) >= 5
     assert len({s.fds for s in steady}) == 1, [s.fds for s in steady]
     # A command in flight adds a task or two for its deadline (more while retries pile up on a
-    # loaded machine), so a sample may catch a few; a leak shows as a floor that rises.
+    # loaded machine), so a sample may catch a few, or one fewer just as one ends; a leak shows
+    # as a floor that rises above what the first half mostly held ([12, 12, 11, 12, 12, 12, 12]
+    # in a CI run is flat).
     tasks = [s.tasks for s in steady]
     half = len(tasks) // 2
-    assert min(tasks[half:]) <= min(tasks[:half]), tasks
+    usual = max(set(tasks[:half]), key=tasks[:half].count)
+    assert min(tasks[half:]) <= usual, tasks
     assert max(tasks) - min(tasks) <= 4, tasks
     assert len({s.threads for s in steady}) == 1
     assert steady[-1].rss_mb - steady[0].rss_mb < 10.0, [s.rss_mb for s in steady]
