@@ -3,6 +3,7 @@
 import numpy as np
 
 from usv_guidance.planner.geometry import (
+    PointOutlines,
     crossings,
     inside_outline,
     outline_distance,
@@ -74,6 +75,22 @@ def test_outline_nearest_signed_distance_and_gradient_normal():
     # outward: away from the square outside, toward the nearest edge's outside inside
     assert np.allclose(n, [[0.0, 1.0], [0.0, 1.0], [-0.6, -0.8]])
     assert np.array_equal(outline_distance(pts, a, b), d)
+
+
+def test_prepared_outlines_answer_one_point_as_outline_nearest_does_to_the_bit():
+    a_sq, b_sq = _edges(SQUARE)
+    a_cup, b_cup = _edges(CUP)
+    a_sq = np.vstack([a_sq, np.repeat(SQUARE[:1], 4, axis=0)])  # padded, as a chart packs
+    b_sq = np.vstack([b_sq, np.repeat(SQUARE[:1], 4, axis=0)])
+    a, b = np.stack([a_sq, a_cup]), np.stack([b_sq, b_cup])
+    po = PointOutlines(a, b)
+    rng = np.random.default_rng(0)
+    # inside, outside, on an edge, on a vertex (north there), in the cup's mouth
+    pts = np.vstack([rng.uniform(-5.0, 15.0, (300, 2)), [[0.0, 5.0], [10.0, 10.0], [6.0, 5.0]]])
+    for p in pts:
+        d0, n0 = outline_nearest(p, a, b)
+        d1, n1 = po.nearest(p)
+        assert d1.tobytes() == d0.tobytes() and n1.tobytes() == n0.tobytes(), p
 
 
 def test_signed_area2_orientation():

@@ -72,6 +72,28 @@ def test_point_field_on_a_large_map_matches_field_at() -> None:
             assert clear == pytest.approx(float(c0), abs=1e-9)
 
 
+def test_point_field_along_a_track_matches_field_at() -> None:
+    """Steps a few metres apart, as a planner takes them: the field keeps its grid answer and
+    its prepared outlines from step to step, and must still answer as field_at does."""
+    obs = _islands(300, 5)
+    params = PlannerConfig().apf
+    pf = PointField(obs)
+    goal = np.array([1900.0, -1900.0])
+    rng = np.random.default_rng(6)
+    q = np.array([-1900.0, 1900.0])
+    repelled = 0
+    for _ in range(1500):
+        u, f, clear = pf(q, goal, params, improved=True)
+        u0, f0, c0 = field_at(q, goal, obs, params, improved=True)
+        assert u == pytest.approx(float(u0), rel=1e-12, abs=1e-9)
+        np.testing.assert_allclose(f, f0, rtol=1e-12, atol=1e-9)
+        if float(c0) <= params.rho0_m:
+            repelled += 1
+            assert clear == pytest.approx(float(c0), abs=1e-9)
+        q = q + 5.0 * (goal - q) / np.hypot(*(goal - q)) + rng.normal(0.0, 3.0, 2)
+    assert repelled > 100  # the track passed islands, not only open water
+
+
 def test_pieces_cover_the_land_without_holes() -> None:
     outer = Point(0, 0).buffer(1000.0, quad_segs=200)  # 800 vertices
     lake = Point(200, 100).buffer(150.0, quad_segs=20)

@@ -33,6 +33,7 @@ __all__ = [
     "segment_segment_distance",
     "outline_nearest",
     "outline_distance",
+    "PointOutlines",
     "signed_area2",
     "self_intersects",
 ]
@@ -145,6 +146,47 @@ def outline_nearest(p: np.ndarray, a: np.ndarray, b: np.ndarray
     inside = inside_outline(p, a, b)
     normal = unit(best, dist) * np.where(inside, -1.0, 1.0)[..., None]
     return np.where(inside, -dist, dist), normal
+
+
+class PointOutlines:
+    """Outlines a -> b (n, M, 2) prepared for many one-point queries (a planner's steps).
+
+    :func:`outline_nearest` of one point costs some 25 numpy operations on small arrays, most
+    of it fixed cost: this keeps what depends on the edges alone (per-axis coordinates, edge
+    vectors, squared lengths, the crossing test's denominators) and answers with about half
+    the operations, each the same arithmetic in the same order, so to the bit the same.
+    """
+
+    def __init__(self, a: np.ndarray, b: np.ndarray) -> None:
+        self.ax, self.ay = a[..., 0].copy(), a[..., 1].copy()
+        self.by = b[..., 1].copy()
+        self.abx, self.aby = b[..., 0] - self.ax, self.by - self.ay
+        self.len2 = np.maximum(self.abx * self.abx + self.aby * self.aby, EPS)
+        self.denom = np.where(self.by != self.ay, self.by - self.ay, 1.0)
+        self.rows = np.arange(len(self.ax))
+
+    def nearest(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`outline_nearest` of the point p (2,): distance (n,), normal (n, 2)."""
+        px, py = float(p[0]), float(p[1])
+        rx, ry = px - self.ax, py - self.ay
+        # min(max()) is np.clip's result without its dispatch (a third of its cost here).
+        t = np.minimum(np.maximum((rx * self.abx + ry * self.aby) / self.len2, 0.0), 1.0)
+        dx = px - (self.ax + t * self.abx)
+        dy = py - (self.ay + t * self.aby)
+        d2 = dx * dx + dy * dy
+        rows, k = self.rows, d2.argmin(axis=-1)
+        dist = np.sqrt(d2[rows, k])
+        # Even-odd: the parity of the crossings, in one reduction.
+        inside = np.logical_xor.reduce(
+            ((self.ay > py) != (self.by > py)) & (px < self.ax + ry * self.abx / self.denom),
+            axis=-1)
+        ok = dist > EPS  # unit(): north where the point is on the outline
+        safe = np.where(ok, dist, 1.0)
+        sign = np.where(inside, -1.0, 1.0)
+        normal = np.empty((len(rows), 2))
+        normal[:, 0] = np.where(ok, dx[rows, k] / safe, 1.0) * sign
+        normal[:, 1] = np.where(ok, dy[rows, k] / safe, 0.0) * sign
+        return dist * sign, normal
 
 
 def outline_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -90,6 +90,7 @@ class Obstacles:
     _b: np.ndarray = field(init=False, repr=False)
     _pref: np.ndarray = field(init=False, repr=False)
     _psize: np.ndarray = field(init=False, repr=False)
+    _m: np.ndarray = field(init=False, repr=False)  # (Q,) vertex count of each polygon
 
     def __post_init__(self) -> None:
         centers = np.asarray(self.centers, dtype=float).reshape(-1, 2)
@@ -103,7 +104,8 @@ class Obstacles:
         object.__setattr__(self, "radii", radii)
         object.__setattr__(self, "polygons", polys)
         a, b, ref, size = _pack(polys)
-        for name, arr in (("_a", a), ("_b", b), ("_pref", ref), ("_psize", size)):
+        m = np.array([len(p) for p in polys], dtype=np.intp)
+        for name, arr in (("_a", a), ("_b", b), ("_pref", ref), ("_psize", size), ("_m", m)):
             object.__setattr__(self, name, arr)
 
     # ------------------------------------------------------------------ construction
@@ -228,6 +230,14 @@ class Obstacles:
         """(...,) True where the segment a->b comes within ``margin`` of an obstacle."""
         return self.segment_clearance(a, b) <= margin
 
+    def edges(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The packed edges a -> b (len(k), M, 2) of polygons ``k``, cut after the last real
+        edge of the largest of them. A chart pads every piece to its largest (128 vertices)
+        while most have a dozen: the padding is zero-length edges that change no answer, so
+        leaving it out is exact and a query near the coast does a tenth of the arithmetic."""
+        m = max(int(self._m[k].max()), 1) if len(k) else 1
+        return self._a[k, :m], self._b[k, :m]
+
     @property
     def indexed(self) -> bool:
         """True when polygon queries are screened by bounding circles (a large map)."""
@@ -305,7 +315,7 @@ class Obstacles:
         normal = unit(rel, cd)
         e, k = np.nonzero(self._candidates(cd, self.exact_within_m))
         if len(e):
-            dist[e, k], normal[e, k] = outline_nearest(flat[e], self._a[k], self._b[k])
+            dist[e, k], normal[e, k] = outline_nearest(flat[e], *self.edges(k))
         return dist.reshape(p.shape[:-1] + (q,)), normal.reshape(p.shape[:-1] + (q, 2))
 
     def _segments_indexed(self, a: np.ndarray, b: np.ndarray, shape: tuple[int, ...]
@@ -319,10 +329,9 @@ class Obstacles:
         cd = point_segment_distance(self._pref, fa[:, None, :], fb[:, None, :])  # (N, Q)
         e, k = np.nonzero(self._candidates(cd, -np.inf))
         out = np.full(len(fa), np.inf)
-        d = segment_segment_distance(fa[e, None, :], fb[e, None, :], self._a[k],
-                                     self._b[k]).min(axis=-1)
-        inside = np.minimum(outline_nearest(fa[e], self._a[k], self._b[k])[0],
-                            outline_nearest(fb[e], self._a[k], self._b[k])[0])
+        ea, eb = self.edges(k)
+        d = segment_segment_distance(fa[e, None, :], fb[e, None, :], ea, eb).min(axis=-1)
+        inside = np.minimum(outline_nearest(fa[e], ea, eb)[0], outline_nearest(fb[e], ea, eb)[0])
         np.minimum.at(out, e, np.where(inside < 0, inside, d))
         return out.reshape(shape)
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .geometry import EPS as _EPS
-from .geometry import outline_nearest
+from .geometry import PointOutlines, outline_nearest
 from .geometry import unit as _unit
 from .obstacles import Obstacles
 
@@ -153,6 +153,8 @@ class PointField:
         self._polys = None if obstacles.indexed else Obstacles(polygons=obstacles.polygons)
         self._n_circles = len(self._r)
         self._n_polygons = len(self._psize)
+        self._near: tuple[np.ndarray, float, np.ndarray] | None = None  # see _candidates
+        self._prepared: dict[bytes, PointOutlines] = {}  # see _outlines
 
     def __call__(self, q: np.ndarray, goal: np.ndarray, params: ApfParams, *,
                  improved: bool) -> tuple[float, np.ndarray, float]:
@@ -188,13 +190,15 @@ class PointField:
         if self._n_polygons and self.obstacles.indexed:
             # A chart: only the polygons near q can repel; a grid finds them. The others
             # are all beyond rho0, which is the clearance's lower bound for them.
-            cand = self.obstacles.polygons_near(q, rho0)
+            cand = self._candidates(q, rho0)
             bound = np.sqrt(((q - self._pref[cand]) ** 2).sum(-1)) - self._psize[cand]
             near = cand[bound <= rho0]
             clear = min(clear, rho0)
             if len(near):
-                d, n = outline_nearest(q, self.obstacles._a[near], self.obstacles._b[near])
-                ur, fr = _repulsion(d, n, to_goal, np.asarray(rho_g), params, improved)
+                d, n = self._outlines(near).nearest(q)
+                few = (_few_outline_repulsion(d, n, to_goal, rho_g, params)
+                       if improved and len(d) <= 2 else None)
+                ur, fr = few or _repulsion(d, n, to_goal, np.asarray(rho_g), params, improved)
                 u, f = u + float(ur), f + fr
                 clear = min(clear, float(d.min()))
         elif self._n_polygons:
@@ -209,6 +213,27 @@ class PointField:
             else:
                 clear = min(clear, lower)
         return u, f, clear
+
+    def _candidates(self, q: np.ndarray, rho0: float) -> np.ndarray:
+        """A superset of the chart polygons within rho0 of q: the grid's answer for a wider
+        reach, kept while q stays within the margin (a step moves metres, the grid lookup
+        costs as much as the rest of the field)."""
+        hit = self._near
+        if hit is not None and hit[1] == rho0 and float(np.hypot(*(q - hit[0]))) <= rho0:
+            return hit[2]
+        cand = self.obstacles.polygons_near(q, 2.0 * rho0)
+        self._near = (q.copy(), rho0, cand)
+        return cand
+
+    def _outlines(self, near: np.ndarray) -> PointOutlines:
+        """The prepared outlines of the polygons ``near`` (the same few for many steps)."""
+        key = near.tobytes()
+        po = self._prepared.get(key)
+        if po is None:
+            if len(self._prepared) >= _PREPARED_MAX:
+                self._prepared.clear()
+            po = self._prepared[key] = PointOutlines(*self.obstacles.edges(near))
+        return po
 
     @staticmethod
     def _repulsion(diff: np.ndarray, norm: np.ndarray, dist: np.ndarray, near: np.ndarray,
@@ -267,7 +292,7 @@ def swarm_field(
         e, k = np.nonzero(bound <= params.rho0_m)
         dist[:, nc:] = bound
         if len(e):
-            d, n = outline_nearest(q[e], obstacles._a[k], obstacles._b[k])  # pairwise
+            d, n = outline_nearest(q[e], *obstacles.edges(k))  # pairwise
             dist[e, nc + k] = d
             normal[e, nc + k] = n
     u_rep, f_rep = _repulsion(dist, normal, to_goal, rho_g, params, improved)
@@ -280,6 +305,8 @@ class _Screen:
     p_ref: np.ndarray
     p_size: np.ndarray
 
+
+_PREPARED_MAX = 256  # near sets kept per field: a long mission meets many, each a few kB
 
 _SCREENS: weakref.WeakKeyDictionary[Obstacles, _Screen] = weakref.WeakKeyDictionary()
 
@@ -324,21 +351,39 @@ def _few_repulsion(diff: np.ndarray, norm: np.ndarray, dist: np.ndarray, near: l
     each operation is the same IEEE one, so the result is the same to the bit. None (the
     caller takes the array path) at a circle's centre.
     """
-    k = params.k_rep
-    md = params.min_distance_m
-    inv0 = 1.0 / params.rho0_m
-    g2 = rho_g * rho_g
     terms = []
     for i in near:
         n = float(norm[i])
         if n <= _EPS:
             return None
         dx, dy = diff[i].tolist()
-        rho = max(float(dist[i]), md)
-        inv = 1.0 / rho - inv0
-        terms.append((inv, k * (inv / (rho * rho)) * g2, dx / n, dy / n))
+        terms.append((float(dist[i]), dx / n, dy / n))
+    return _terms_repulsion(terms, to_goal, rho_g, params)
+
+
+def _few_outline_repulsion(dist: np.ndarray, normal: np.ndarray, to_goal: np.ndarray,
+                           rho_g: float, params: ApfParams) -> tuple[float, np.ndarray]:
+    """``_repulsion(..., improved=True)`` of one or two chart polygons (dist (K,), normal
+    (K, 2) from their outlines), in Python floats: those beyond rho0 add exact zeros there."""
+    rho0 = params.rho0_m
+    terms = [(d, nx, ny) for d, (nx, ny) in zip(dist.tolist(), normal.tolist(), strict=True)
+             if d <= rho0]
+    return _terms_repulsion(terms, to_goal, rho_g, params)
+
+
+def _terms_repulsion(terms: list[tuple[float, float, float]], to_goal: np.ndarray,
+                     rho_g: float, params: ApfParams) -> tuple[float, np.ndarray]:
+    """Eq. (8)-(11) from a few (distance, normal north, normal east) terms, all within rho0,
+    in the operation order of ``_point_repulsion``."""
+    k = params.k_rep
+    md = params.min_distance_m
+    inv0 = 1.0 / params.rho0_m
+    g2 = rho_g * rho_g
     inv2 = fx = fy = 0.0  # numpy's sums start from +0.0 too (the sign of a zero sum)
-    for inv, mag, nx, ny in terms:
+    for d, nx, ny in terms:
+        rho = max(d, md)
+        inv = 1.0 / rho - inv0
+        mag = k * (inv / (rho * rho)) * g2
         inv2 += inv * inv
         fx += mag * nx
         fy += mag * ny

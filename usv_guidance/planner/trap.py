@@ -199,8 +199,8 @@ def _boundary_samples(q: np.ndarray, obstacles: Obstacles, idx: np.ndarray,
     """
     if not len(idx):
         return np.zeros(0, dtype=int), np.zeros(0)
-    a = obstacles._a[idx - obstacles.n_circles]  # (R, M, 2), padding edges have length 0
-    e = obstacles._b[idx - obstacles.n_circles] - a
+    a, b = obstacles.edges(idx - obstacles.n_circles)  # (R, M, 2), padding has length 0
+    e = b - a
     longest = float(np.sqrt((e * e).sum(-1)).max())
     n = max(1, int(np.ceil(longest * BOUNDARY_SAMPLES_PER_RHO0 / rho0)))
     t = np.arange(n) / n
@@ -229,7 +229,7 @@ def _extents(
     if (~circ).any():
         # Polygon vertices, packed (Q, M, 2) with repeats of the first vertex as padding; the
         # repeats change no extent. Offsets of every vertex bearing from the nearest-point one.
-        verts = obstacles._a[idx[~circ] - nc]
+        verts = obstacles.edges(idx[~circ] - nc)[0]
         rel = verts - q
         ang = _wrap(np.arctan2(rel[..., 1], rel[..., 0]) - b[~circ][:, None])
         lo[~circ] = np.minimum(ang.min(-1), 0.0)

@@ -303,7 +303,7 @@ class _Blockers:
         self.centers, self.radii = obs.centers[ci], obs.radii[ci]
         pi = np.flatnonzero(near[nc:])
         self.p_ref, self.p_size = ref[nc + pi], size[nc + pi]
-        self.p_a, self.p_b = obs._a[pi], obs._b[pi]
+        self.p_a, self.p_b = obs.edges(pi)
 
     def points_clear(self, p: np.ndarray) -> np.ndarray:
         """(P,) whether each point (P, 2) keeps the graph's clearance from the obstacles."""
