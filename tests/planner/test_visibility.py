@@ -102,3 +102,33 @@ def test_the_shapely_bands_decide_only_what_the_exact_test_would(clearance: floa
     ok, sure = np.array([graph._sure(a[i], b[i:i + 1]) for i in range(len(a))])[:, :, 0].T
     assert (ok[sure] == exact[sure]).all()
     assert sure.mean() > 0.8  # most (the grazing ones, an eighth, are meant to be left)
+    # The tree-screened exact test, and bands then exact test as a search runs them.
+    np.testing.assert_array_equal(graph._exact(a, b), exact)
+    np.testing.assert_array_equal(graph._free(a, b, graph.clearance, None), exact)
+
+
+def test_planners_on_one_chart_share_its_graph_across_threads() -> None:
+    """One graph per obstacle set and clearance; queries from several threads at once answer
+    as one-shot queries do (each holds the graph's lock while its caches grow)."""
+    import threading
+
+    sc = random_field(11)
+    graph = VisibilityGraph.shared(sc.obstacles, 8.0, sides=8)
+    assert VisibilityGraph.shared(sc.obstacles, 8.0, sides=8) is graph
+    assert VisibilityGraph.shared(sc.obstacles, 5.0, sides=8) is not graph
+    rng = np.random.default_rng(1)
+    starts = rng.uniform(0.0, 900.0, size=(24, 2))
+    starts = starts[sc.obstacles.clearance(starts) > 10.0]
+    got: dict[int, float] = {}
+
+    def query(k: int) -> None:
+        got[k] = graph.shortest_path(starts[k], sc.goal).length
+
+    threads = [threading.Thread(target=query, args=(k,)) for k in range(len(starts))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for k, s in enumerate(starts):
+        assert got[k] == shortest_path(sc.obstacles, s, sc.goal, clearance_m=8.0,
+                                       sides=8).length

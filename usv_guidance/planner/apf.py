@@ -744,13 +744,14 @@ class ImprovedPlanner(Planner):
         Without ``to_goal`` the inner vertices (None when the goal is in view); with it, every
         vertex after q, the goal last.
 
-        The graph of the current obstacle set is built on the first route and kept (its edge
-        verdicts are cached across routes); each route is a bounded A* query
+        The graph of the current obstacle set is built on the first route of any planner on
+        it and kept (:meth:`VisibilityGraph.shared`: its edge verdicts are cached across
+        routes, legs and planners); each route is a bounded A* query
         (``escape.route_max_expansions``), see :mod:`usv_guidance.planner.visibility`.
         """
         esc = self.config.escape
         if self._graph is None:
-            self._graph = VisibilityGraph(self.obstacles, esc.follow_distance_m, sides=8)
+            self._graph = VisibilityGraph.shared(self.obstacles, esc.follow_distance_m, sides=8)
         opt = self._graph.shortest_path(q, self.goal, max_expansions=esc.route_max_expansions)
         if not opt.feasible or len(opt.path) < (2 if to_goal else 3):
             return None

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import threading
 import weakref
 from dataclasses import dataclass
 from typing import Any
@@ -95,7 +96,9 @@ class OptimalPath:
 class VisibilityGraph:
     """The reduced visibility graph of one obstacle set at one clearance, queried many times.
 
-    Not thread-safe (the edge cache grows during queries). Build once per obstacle set.
+    Build once per obstacle set, or take the one :meth:`shared` keeps per obstacle set. Its
+    caches grow during queries, so a query holds the graph's lock: queries from several
+    threads (the service's planning worker, a second planner) take turns.
     """
 
     def __init__(self, obstacles: Obstacles, clearance_m: float = 0.0, sides: int = 32) -> None:
@@ -117,6 +120,22 @@ class VisibilityGraph:
         self._tested: dict[int, np.ndarray] = {}
         self._ok: dict[int, np.ndarray] = {}
         self._bands: tuple[Any, Any] | None = None  # see _sure
+        self._tree: Any = None  # STRtree of the polygons, see _exact
+        self._lock = threading.Lock()
+
+    @classmethod
+    def shared(cls, obstacles: Obstacles, clearance_m: float = 0.0, sides: int = 32
+               ) -> VisibilityGraph:
+        """The graph of ``obstacles`` at this clearance, built on first use and kept while the
+        obstacle set lives: every planner on one chart (each leg of a mission, each case of a
+        bench site) reuses the nodes, bands and edge verdicts the earlier routes tested."""
+        with _SHARED_LOCK:
+            graphs = _SHARED.setdefault(obstacles, {})
+            key = (max(float(clearance_m), _MIN_CLEARANCE), int(sides))
+            graph = graphs.get(key)
+            if graph is None:
+                graph = graphs[key] = cls(obstacles, clearance_m, sides)
+            return graph
 
     # ------------------------------------------------------------------ queries
     def shortest_path(self, start: Any, goal: Any, *,
@@ -126,6 +145,11 @@ class VisibilityGraph:
         ``max_expansions`` bounds the node expansions over all rounds (a bounded-time query
         for a control loop); when the bound is hit the result is infeasible (+inf).
         """
+        with self._lock:
+            return self._shortest_path(start, goal, max_expansions)
+
+    def _shortest_path(self, start: Any, goal: Any, max_expansions: int | None
+                       ) -> OptimalPath:
         s = np.asarray(start, dtype=float).reshape(2)
         g = np.asarray(goal, dtype=float).reshape(2)
         n = len(self.nodes)
@@ -177,7 +201,8 @@ class VisibilityGraph:
         """
         nodes = self.nodes
         act = np.flatnonzero(active)
-        h_act = np.linalg.norm(nodes[act] - g, axis=1)
+        at = nodes[act]  # gathered once: every expansion measures to all of them
+        h_act = np.linalg.norm(at - g, axis=1)
         limit = bound * (1.0 + 1e-12)
         tested = 0
         # Goal and start edges need only that end's own clearance.
@@ -186,12 +211,22 @@ class VisibilityGraph:
         dist: dict[int, float] = {0: 0.0}
         back: dict[int, int] = {}
         done: set[int] = set()
-        heap = [(float(np.hypot(*(g - s))), 0.0, 0)]
+        # Entries (f, g, node, parent): the parent is -1 but on the goal's entries, whose edge
+        # is tested only when the entry is popped (lazily: an edge's length is exact, so the
+        # first goal entry popped with a free edge is the optimum, and the goal edges of the
+        # many nodes expanded before it are never tested).
+        heap = [(float(np.hypot(*(g - s))), 0.0, 0, -1)]
         while heap:
-            _, d, u = heapq.heappop(heap)
+            _, d, u, p = heapq.heappop(heap)
             if u in done:
                 continue
             if u == 1:
+                pp = s if p == 0 else nodes[p - 2]
+                tested += 1
+                if not self._free(pp[None], g[None], min(need_g, need_s) if p == 0 else need_g,
+                                  sub)[0]:
+                    continue
+                back[1] = p
                 order = [1]
                 while order[-1] != 0:
                     order.append(back[order[-1]])
@@ -201,7 +236,7 @@ class VisibilityGraph:
             budget[0] -= 1
             done.add(u)
             pu = s if u == 0 else nodes[u - 2]
-            rel = nodes[act] - pu
+            rel = at - pu
             w = np.sqrt(np.einsum("ij,ij->i", rel, rel))
             keep = d + w + h_act <= limit
             cand, w, rel = act[keep], w[keep], rel[keep]
@@ -210,13 +245,8 @@ class VisibilityGraph:
             # The direct edge to the goal (tangent at u when u is an outline node).
             to_g = g - pu
             if u == 0 or self._tangent(np.array([u - 2]), to_g[None])[0]:
-                tested += 1
-                need = min(need_g, need_s) if u == 0 else need_g
-                if sub.free(pu[None], g[None], need)[0]:
-                    nd = d + float(np.hypot(*to_g))
-                    if nd < dist.get(1, math.inf):
-                        dist[1], back[1] = nd, u
-                        heapq.heappush(heap, (nd, nd, 1))
+                nd = d + float(np.hypot(*to_g))
+                heapq.heappush(heap, (nd, nd, 1, u))
             for v, wv, hv in zip((cand[cand_ok] + 2).tolist(), w[cand_ok].tolist(),
                                  h_act[keep][cand_ok].tolist(), strict=True):
                 if v in done:
@@ -224,7 +254,7 @@ class VisibilityGraph:
                 nd = d + wv
                 if nd < dist.get(v, math.inf):
                     dist[v], back[v] = nd, u
-                    heapq.heappush(heap, (nd + hv, nd, v))
+                    heapq.heappush(heap, (nd + hv, nd, v, -1))
         return math.inf, [], tested
 
     def _edges(self, u: int, pu: np.ndarray, cand: np.ndarray, rel: np.ndarray,
@@ -234,14 +264,21 @@ class VisibilityGraph:
         Tangent at both ends (the start has no outline), then free of the obstacles; the
         node-to-node verdicts are cached, the start's are not (it moves every query).
         """
-        tan = self._tangent(cand, -rel)
         if u == 0:
+            tan = self._tangent(cand, -rel)
             ok = tan.copy()
-            ok[tan] = sub.free(np.broadcast_to(pu, (int(tan.sum()), 2)), self.nodes[cand[tan]],
-                               need_s)
+            ok[tan] = self._free(np.broadcast_to(pu, (int(tan.sum()), 2)),
+                                 self.nodes[cand[tan]], need_s, sub)
             return ok, int(tan.sum())
         i = u - 2
-        tan &= self._tangent(np.full(len(cand), i), rel) & (cand != i)
+        # Tangent at u first (one node: no gathers), then at the far end for what is left.
+        pv, nv = self._pv[i], self._nv[i]
+        c1 = rel[:, 0] * pv[1] - rel[:, 1] * pv[0]
+        c2 = rel[:, 0] * nv[1] - rel[:, 1] * nv[0]
+        at_u = np.flatnonzero((c1 * c2 >= -1e-12 * np.einsum("ij,ij->i", rel, rel)
+                               * self._pn[i]) & (cand != i))
+        tan = np.zeros(len(cand), dtype=bool)
+        tan[at_u] = self._tangent(cand[at_u], -rel[at_u])
         tested = self._tested.get(i)
         if tested is None:
             if 2 * len(self.nodes) * (len(self._tested) + 1) > _CACHE_BYTES:
@@ -252,13 +289,44 @@ class VisibilityGraph:
         ok_all = self._ok[i]
         new = cand[tan & ~tested[cand]]
         if len(new):
-            ok, sure = self._sure(pu, self.nodes[new])
-            unsure = new[~sure]
-            ok[~sure] = sub.free(np.broadcast_to(pu, (len(unsure), 2)), self.nodes[unsure],
-                                 self.clearance)
-            ok_all[new] = ok
+            ok_all[new] = self._free(np.broadcast_to(pu, (len(new), 2)), self.nodes[new],
+                                     self.clearance, sub)
             tested[new] = True
         return tan & ok_all[cand], len(new)
+
+    def _free(self, a: np.ndarray, b: np.ndarray, need: float, sub: _Blockers) -> np.ndarray:
+        """(E,) whether each segment a -> b keeps clearance ``need``: decided by the bands
+        where they can (need is the graph's clearance), by the exact test for the rest. An
+        end closer than the clearance to an obstacle (a start or goal by the shore) needs
+        less, which only the exact test knows."""
+        if need < self.clearance:
+            return sub.free(a, b, need)
+        ok, sure = self._sure(a, b)
+        if not sure.all():
+            ok[~sure] = self._exact(a[~sure], b[~sure])
+        return ok
+
+    def _exact(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(E,) the exact test at the clearance, of segments whose ends keep it: circles by
+        centre distance, polygons edge by edge, but only the pieces GEOS's tree finds within
+        the clearance of a segment (the bounding-circle screen of :class:`_Blockers` measures
+        every piece in the ellipse, thousands on a real coast, for each of a few segments)."""
+        lim = self.clearance - _TOL
+        ok = np.ones(len(a), dtype=bool)
+        obs = self.obstacles
+        if obs.n_circles:
+            d = point_segment_distance(obs.centers, a[:, None], b[:, None]) - obs.radii
+            ok &= (d >= lim).all(axis=1)
+        if obs.n_polygons and len(a):
+            if self._tree is None:
+                self._tree = shapely.STRtree([shapely.Polygon(p) for p in obs.polygons])
+            segs = shapely.linestrings(np.stack([a, b], axis=1))
+            e, k = self._tree.query(segs, predicate="dwithin", distance=self.clearance)
+            if len(e):
+                ea, eb = obs.edges(k)
+                sd = segment_segment_distance(a[e, None, :], b[e, None, :], ea, eb).min(axis=1)
+                ok[e[sd < lim]] = False
+        return ok
 
     def _sure(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ok, sure) for node-to-node edges a -> b (E, 2), from two prepared shapely buffers
@@ -271,10 +339,15 @@ class VisibilityGraph:
         if self._bands is None:
             self._bands = _clearance_bands(self.obstacles, self.clearance)
         inner, outer = self._bands
-        segs = shapely.linestrings(np.stack([np.broadcast_to(a, b.shape), b], axis=1))
-        free = ~shapely.intersects(outer, segs)
-        sure = free.copy()
-        sure[~free] = shapely.intersects(inner, segs[~free])
+        a = np.broadcast_to(a, b.shape)
+        free = np.zeros(len(b), dtype=bool)
+        sure = _sample_inside(inner, a, b)  # a point inside the inner band: blocked
+        rest = np.flatnonzero(~sure)
+        segs = shapely.linestrings(np.stack([a[rest], b[rest]], axis=1))
+        free[rest] = ~shapely.intersects(outer, segs)
+        sure[rest] = free[rest]
+        meets = rest[~free[rest]]
+        sure[meets] = shapely.intersects(inner, segs[~free[rest]])
         return free, sure
 
     def _tangent(self, idx: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -348,6 +421,9 @@ class _Blockers:
 
 
 _BLOCKERS: weakref.WeakKeyDictionary[Obstacles, _Blockers] = weakref.WeakKeyDictionary()
+_SHARED: weakref.WeakKeyDictionary[Obstacles, dict[tuple[float, int], VisibilityGraph]] = (
+    weakref.WeakKeyDictionary())
+_SHARED_LOCK = threading.Lock()
 
 
 # Buffers approximate arcs by chords inside the true offset curve: with this many segments a
@@ -379,6 +455,19 @@ def _clearance_bands(obstacles: Obstacles, c: float) -> tuple[Any, Any]:
     for g in (inner, outer):
         shapely.prepare(g)
     return inner, outer
+
+
+_SAMPLES = 7  # points per segment: on Kornati they catch 93 % of the blocked edges searched
+
+
+def _sample_inside(band: Any, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(E,) True where one of ``_SAMPLES`` evenly spaced inner points of segment a -> b lies
+    inside the prepared ``band``. Most edges a search tests run across land, and a point test
+    costs a small share of GEOS's whole-segment test (0.4 against 13 us on Kornati)."""
+    t = np.arange(1, _SAMPLES + 1) / (_SAMPLES + 1.0)
+    p = a[:, None, :] + t[:, None] * (b - a)[:, None, :]
+    inside = shapely.contains_xy(band, p[..., 0].ravel(), p[..., 1].ravel())
+    return inside.reshape(len(b), _SAMPLES).any(axis=1)
 
 
 def segments_clear(obstacles: Obstacles, a: np.ndarray, b: np.ndarray, need: float
