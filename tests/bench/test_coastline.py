@@ -97,7 +97,7 @@ def test_ratio_is_the_planners_path_over_the_shortest() -> None:
 def _part(ratio: float, reached: int, touched: int) -> dict:
     case = {"scenario": "x#0", "success": True, "ratio": ratio, "collisions": 0,
             "min_clearance_m": 3.5, "compute_s": 1.0, "escapes": 1, "optimal_length_m": 900.0,
-            "path_length_m": 900.0 * ratio, "steps": 200}
+            "path_length_m": 900.0 * ratio, "steps": 200, "search_s": [0.02, 0.25]}
     cases = [dict(case, success=k < reached, collisions=int(k < touched)) for k in range(4)]
     site = {"name": "x", "what": "a test site", "half_km": 1.0, "vertices": 10, "pieces": 1,
             "load_s": 0.1, "load_cpu_s": 0.1, "map_mb": 1.0, "peak_mb": 100.0,
@@ -123,6 +123,8 @@ def test_coastline_section_renders(tmp_path: Path) -> None:
     text = report.write_report(tmp_path / "b.md", bench).read_text()
     assert "## Real coastlines" in text and "| x: a test site | 2 km | 10 |" in text
     assert "4/4 reached, 0 touched land, path ratio median 1.040" in text
+    assert "Escape searches" in text and ": 8, median 135.0 ms" in text
+    assert "max 250.0 ms; 4 over 100 ms" in text and "| 250 ms |" in text
 
 
 def test_the_step_budget_grows_with_a_long_shortest_path() -> None:

@@ -12,7 +12,7 @@ from usv_guidance.cli import main
 
 DATA = Path(__file__).parents[2] / "usv_guidance/data/scenarios"
 KEYS = {"reached", "collisions", "path", "path_length", "steps", "final_error", "escapes",
-        "events", "compute_s", "smoothness"}
+        "events", "compute_s", "search_s", "smoothness"}
 
 
 def test_improved_reaches_and_writes_json_and_events(tmp_path: Path, capsys) -> None:
@@ -24,6 +24,8 @@ def test_improved_reaches_and_writes_json_and_events(tmp_path: Path, capsys) -> 
     assert doc["reached"] is True and doc["collisions"] == 0 and doc["escapes"] >= 1
     assert doc["path"][0] == [0.0, 0.0] and len(doc["path"]) == doc["steps"] + 1
     assert set(doc["smoothness"]) == {"heading_change_sum_deg", "heading_change_max_deg"}
+    # one CPU time per step that started an escape: the searches
+    assert len(doc["search_s"]) == doc["traps"] >= 1 and min(doc["search_s"]) > 0.0
     lines = [json.loads(x) for x in ev.read_text().splitlines()]
     assert lines == doc["events"]
     assert {x["kind"] for x in lines} == {"trap_detected", "escape_ended"}

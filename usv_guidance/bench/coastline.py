@@ -233,7 +233,21 @@ def summary(cases: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "min_clearance_m": min(clear, default=math.nan),
         "compute_median_s": float(np.median([c["compute_s"] for c in cases])) if cases
         else math.nan,
+        **_searches(cases),
     }
+
+
+def _searches(cases: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The escape searches of every case (CPU of each step that started an escape: a swarm
+    search or a visibility route; the route graph is shared by a site's cases, as by a
+    mission's legs, so a site's first route pays for what later ones reuse)."""
+    ms = [1e3 * t for c in cases for t in c.get("search_s", ())]
+    if not ms:
+        return {"searches": 0, "search_median_ms": math.nan, "search_p90_ms": math.nan,
+                "search_max_ms": math.nan, "searches_over_100ms": 0}
+    return {"searches": len(ms), "search_median_ms": float(np.median(ms)),
+            "search_p90_ms": float(np.percentile(ms, 90)), "search_max_ms": max(ms),
+            "searches_over_100ms": sum(m > 100.0 for m in ms)}
 
 
 def bench_part(config: PlannerConfig, *, quick: bool = False, pairs: int | None = None,

@@ -105,6 +105,7 @@ class CaseResult:
     escapes: int
     escapes_succeeded: int
     compute_s: float
+    search_s: tuple[float, ...] = ()  # CPU of each step that started an escape
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -179,6 +180,7 @@ def evaluate(job: Job) -> CaseResult:
         escapes=len(ended),
         escapes_succeeded=sum(e.outcome != "failed" for e in ended),
         compute_s=float(res.compute_s),
+        search_s=res.search_s,
     )
 
 

@@ -633,11 +633,20 @@ def _coastline_section(part: dict[str, Any], plots: _Plots) -> list[str]:
               f"land, path ratio median {_f(s['ratio_median'], 3)}, p90 "
               f"{_f(s['ratio_p90'], 3)}, max {_f(s['ratio_max'], 3)}; smallest clearance "
               f"{_f(s['min_clearance_m'], 1)} m.", ""]
+    if s.get("searches"):  # results saved before the searches were timed have none
+        lines += [f"Escape searches (CPU of each planner step that started an escape: a swarm "
+                  f"search or a visibility route round the land; a site's cases share its "
+                  f"route graph, as a mission's legs do): {s['searches']}, median "
+                  f"{_f(s['search_median_ms'], 1)} ms, p90 {_f(s['search_p90_ms'], 1)} ms, max "
+                  f"{_f(s['search_max_ms'], 1)} ms; {s['searches_over_100ms']} over 100 ms. "
+                  "They run off the service's event loop.", ""]
     lines += _table(
-        ["case", "straight", "shortest", "path", "ratio", "escapes", "steps", "plan s"],
+        ["case", "straight", "shortest", "path", "ratio", "escapes", "steps", "plan s",
+         "search max"],
         [[c["scenario"], _f(p["straight_m"], 0, " m"), _f(c["optimal_length_m"], 0, " m"),
           _f(c["path_length_m"], 0, " m"), _f(c["ratio"], 3), str(c["escapes"]),
-          str(c["steps"]), _f(c["compute_s"], 1)]
+          str(c["steps"]), _f(c["compute_s"], 1),
+          _f(1e3 * max(c["search_s"]) if c.get("search_s") else None, 0, " ms")]
          for x in d["sites"] for p, c in zip(x["pairs"], x["cases"], strict=True)])
     return lines
 

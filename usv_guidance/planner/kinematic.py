@@ -44,6 +44,8 @@ class RunResult:
     heading_change_sum_deg: float
     heading_change_max_deg: float
     compute_s: float
+    # CPU seconds of each step that started an escape (a swarm search or a visibility route).
+    search_s: tuple[float, ...] = ()
 
     @property
     def escapes(self) -> int:
@@ -72,6 +74,7 @@ class RunResult:
             "traps": sum(e.kind == "trap_detected" for e in self.events),
             "events": [e.to_dict() for e in self.events],
             "compute_s": self.compute_s,
+            "search_s": list(self.search_s),
             "smoothness": {"heading_change_sum_deg": self.heading_change_sum_deg,
                            "heading_change_max_deg": self.heading_change_max_deg},
         }
@@ -95,10 +98,14 @@ def run_planner(planner: Planner, config: PlannerConfig, obstacles: Obstacles, s
     leg, best, since_best, steps = 0, np.inf, 0, 0
     target: np.ndarray | None = None  # the escape's target, and the closest approach to it
     target_best = np.inf
+    search: list[float] = []
     t0 = time.perf_counter()
     while steps < config.run.max_steps and since_best < config.run.no_progress_steps:
         # Event time: the point vessel covers step_m per step at the nominal speed.
+        c0 = time.thread_time()
         res = planner.step(q, t=steps * config.step_m / config.run.nominal_speed_mps)
+        if any(e.kind == "trap_detected" for e in res.events):
+            search.append(time.thread_time() - c0)
         events.extend(res.events)
         if res.reached:
             leg += 1
@@ -142,4 +149,5 @@ def run_planner(planner: Planner, config: PlannerConfig, obstacles: Obstacles, s
         heading_change_sum_deg=s_sum,
         heading_change_max_deg=s_max,
         compute_s=compute,
+        search_s=tuple(search),
     )
