@@ -16,7 +16,6 @@ from usv_guidance.planner.traffic import (
     bearing_deg,
     closest_approach,
     cpa_tcpa,
-    cpa_tcpa_within,
     positions_at,
     predict,
 )
@@ -77,13 +76,13 @@ def test_cpa_tcpa_within_the_time_to_the_goal() -> None:
     vel = np.array([[0.0, 0.0], [0.0, -2.0], [3.0, 0.0], [-1.0, 0.0]])
     own = ((0.0, 0.0), (2.0, 0.0))
     ever = cpa_tcpa(*own, pos, vel)
-    assert np.allclose(cpa_tcpa_within(*own, np.inf, pos, vel), ever)
-    cpa, tcpa = cpa_tcpa_within(*own, 150.0, pos, vel)  # at its goal (300, 0) after 150 s
+    assert np.allclose(cpa_tcpa(*own, pos, vel, within_s=np.inf), ever)
+    cpa, tcpa = cpa_tcpa(*own, pos, vel, within_s=150.0)  # at its goal (300, 0) after 150 s
     assert cpa[0] == pytest.approx(55.0) and tcpa[0] == pytest.approx(150.0)  # lying beyond it
     assert (cpa[1], tcpa[1]) == (pytest.approx(ever[0][1]), pytest.approx(ever[1][1]))  # before
     assert (cpa[2], tcpa[2]) == (pytest.approx(0.0), pytest.approx(50.0))
     assert (cpa[3], tcpa[3]) == (pytest.approx(100.0), pytest.approx(ever[1][3]))  # opening
-    cpa, tcpa = cpa_tcpa_within(*own, 10.0, pos, vel)  # at the goal (20, 0) before it catches up
+    cpa, tcpa = cpa_tcpa(*own, pos, vel, within_s=10.0)  # at the goal (20, 0) before it catches up
     assert cpa[2] == pytest.approx(40.0) and tcpa[2] == pytest.approx(10.0)
     # Sampled: no time within comes nearer than the CPA, and the TCPA's distance is the CPA.
     t = np.linspace(0.0, 10.0, 10001)

@@ -174,7 +174,9 @@ class VehicleTracker:
         self._last_global: tuple[float, float, float] | None = None  # boot_s, lat, lon
         self._last_local: tuple[float, np.ndarray] | None = None  # boot_s, [n, e]
         self._provisional_origin = False
-        self._votes: list[float] = []  # consecutive boot times of a clock restarted (reboot)
+        # Consecutive messages of a clock restarted (a reboot), and the last one's boot time.
+        self._votes = 0
+        self._vote_boot_s = 0.0
         self._handlers = {
             "HEARTBEAT": self._heartbeat,
             "GLOBAL_POSITION_INT": self._global,
@@ -201,7 +203,7 @@ class VehicleTracker:
                     return frozenset()  # late: older than what we know (it would move us back)
                 self._reset()
                 changed.add("reboot")
-            self._votes = []
+            self._votes = 0
             self.state = replace(self.state, time_boot_s=boot_s)
             changed.add("time")
         handler = self._handlers.get(msg.get_type())
@@ -212,11 +214,12 @@ class VehicleTracker:
     def _reboot_vote(self, boot_s: float, last: float) -> bool:
         """True once the messages behind ``last`` show a restarted clock (see _REBOOT_VOTES)."""
         restarted = boot_s + _REBOOT_JUMP_S < last and boot_s < _REBOOT_YOUNG * last
-        if not restarted or (self._votes and boot_s < self._votes[-1]):
-            self._votes = []
+        if not restarted or (self._votes and boot_s < self._vote_boot_s):
+            self._votes = 0
             return False
-        self._votes.append(boot_s)
-        return len(self._votes) >= _REBOOT_VOTES
+        self._votes += 1
+        self._vote_boot_s = boot_s
+        return self._votes >= _REBOOT_VOTES
 
     def _reset(self) -> None:
         self.state = VehicleState(heard=dict(self.state.heard))

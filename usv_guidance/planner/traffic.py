@@ -10,7 +10,8 @@ CPA / TCPA are the closest point of approach of own ship and each vessel when bo
 present velocity: the relative position r and relative velocity v give TCPA = -(r . v) / |v|^2
 and CPA = |r + v max(TCPA, 0)|. A negative TCPA means the two are already opening (the CPA is
 then the present range); equal velocities give TCPA = 0 and CPA = the present range.
-:func:`cpa_tcpa_within` is the closest approach within a time (own ship's time to its goal).
+:func:`cpa_tcpa` with ``within_s`` is the closest approach within a time (own ship's time to
+its goal).
 """
 
 from __future__ import annotations
@@ -29,7 +30,6 @@ __all__ = [
     "predict",
     "positions_at",
     "cpa_tcpa",
-    "cpa_tcpa_within",
     "closest_approach",
     "closest_approach_at",
 ]
@@ -132,37 +132,24 @@ def positions_at(vessels: Sequence[Vessel], t: float | np.ndarray) -> np.ndarray
 
 
 def cpa_tcpa(own_position: Any, own_velocity: Any, positions: np.ndarray,
-             velocities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+             velocities: np.ndarray, *, within_s: float | np.ndarray = math.inf
+             ) -> tuple[np.ndarray, np.ndarray]:
     """CPA (m) and TCPA (s) of own ship against many vessels, all keeping their velocity.
 
     own_position, own_velocity (2,) or broadcastable (..., 2); positions, velocities (..., V, 2).
     Returns cpa (..., V) >= 0 and tcpa (..., V) (negative: opening; the CPA is then the present
-    range).
+    range). ``within_s`` (broadcastable to (..., V); own ship's time to its goal) looks only
+    that far ahead: a closest approach that would come later is the range at ``within_s``, its
+    TCPA ``within_s``.
     """
     r = np.asarray(positions, dtype=float) - np.asarray(own_position, dtype=float)[..., None, :]
     v = np.asarray(velocities, dtype=float) - np.asarray(own_velocity, dtype=float)[..., None, :]
     vv = (v * v).sum(-1)
     moving = vv > 1e-12
     tcpa = np.where(moving, -(r * v).sum(-1) / np.where(moving, vv, 1.0), 0.0)
+    tcpa = np.minimum(tcpa, within_s)
     at = r + np.maximum(tcpa, 0.0)[..., None] * v
     return np.sqrt((at * at).sum(-1)), tcpa
-
-
-def cpa_tcpa_within(own_position: Any, own_velocity: Any, within_s: float | np.ndarray,
-                    positions: np.ndarray, velocities: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`cpa_tcpa` over the next ``within_s`` seconds only (broadcastable to the vessels'
-    (..., V); own ship's time to its goal): a closest approach that would come later is the
-    range at ``within_s``, its TCPA ``within_s``. An infinite ``within_s`` is :func:`cpa_tcpa`.
-    """
-    own_v = np.asarray(own_velocity, dtype=float)
-    cpa, tcpa = cpa_tcpa(own_position, own_v, positions, velocities)
-    until = np.broadcast_to(np.asarray(within_s, dtype=float), tcpa.shape)
-    late = tcpa > until
-    r = np.asarray(positions, dtype=float) - np.asarray(own_position, dtype=float)[..., None, :]
-    rel_v = np.asarray(velocities, dtype=float) - own_v[..., None, :]
-    at = r + np.where(late, until, 0.0)[..., None] * rel_v
-    return np.where(late, np.linalg.norm(at, axis=-1), cpa), np.where(late, until, tcpa)
 
 
 def closest_approach(own_track: np.ndarray, vessel_track: np.ndarray) -> tuple[float, int]:

@@ -49,7 +49,7 @@ from .colregs import (
 )
 from .fence import Fence
 from .obstacles import Obstacles
-from .traffic import Vessel, bearing_deg, course_vector, cpa_tcpa_within, predict
+from .traffic import Vessel, bearing_deg, course_vector, cpa_tcpa, predict
 
 __all__ = ["EncounterEvent", "ColregsPlanner", "PointRepulsionPlanner"]
 
@@ -257,8 +257,8 @@ class ColregsPlanner(_TrafficPlanner):
         cfg = self.colregs
         own_v = speed * heading
         course = float(bearing_deg(heading))
-        cpa, tcpa = cpa_tcpa_within(q, own_v, to_goal_s, pos, vel)
-        cpa_d, tcpa_d = cpa_tcpa_within(q, speed * desired, to_goal_s, pos, vel)
+        cpa, tcpa = cpa_tcpa(q, own_v, pos, vel, within_s=to_goal_s)
+        cpa_d, tcpa_d = cpa_tcpa(q, speed * desired, pos, vel, within_s=to_goal_s)
         clear_d = (cpa_d >= cfg.min_cpa_m) | (tcpa_d <= 0.0)
         rng = np.linalg.norm(pos - q, axis=1)
         events: list[EncounterEvent] = []
