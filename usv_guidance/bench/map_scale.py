@@ -94,29 +94,49 @@ def _open_water(obstacles: Any, reach_m: float, rng: np.random.Generator,
     return pairs
 
 
+ROUNDS = 3  # identical flights per map; each step's time is its least over them
+
+
 def _plan(planner_for: Any, pairs: list[tuple[np.ndarray, np.ndarray]], max_steps: int,
-          budget_s: float) -> dict[str, Any]:
-    """Fly every pair with a fresh planner; CPU time per step (the machine may be shared)."""
-    step_ms: list[float] = []
-    search_ms: list[float] = []
-    reached = 0
+          budget_s: float, rounds: int = ROUNDS) -> dict[str, Any]:
+    """Fly every pair with a fresh planner, ``rounds`` times; CPU time per step.
+
+    The planner is deterministic, so every round takes the same steps: each step's time is
+    its least over the rounds (timeit's practice: a shared machine's noise only ever adds,
+    and on this one it moved a median by half). Escape searches count from the first round
+    alone, since the later ones find the route graph the first one built. Rounds stop at
+    ``budget_s``, the first always completes what the budget allows.
+    """
+    runs: list[tuple[list[float], list[float], int]] = []
     t_end = time.perf_counter() + budget_s
-    for s, g in pairs:
-        planner = planner_for(g)
-        q = s.copy()
-        for _ in range(max_steps):
-            t = time.thread_time()
-            st = planner.step(q)
-            dt = (time.thread_time() - t) * 1e3
-            trap = any(e.kind == "trap_detected" for e in st.events)
-            (search_ms if trap else step_ms).append(dt)
-            q = st.next_point
-            if st.reached or st.mode == "stalled" or time.perf_counter() > t_end:
-                reached += bool(st.reached)
-                break
-    return {"steps": len(step_ms), "step_median_ms": float(np.median(step_ms)),
-            "step_p99_ms": float(np.percentile(step_ms, 99)), "searches": len(search_ms),
-            "search_max_ms": max(search_ms, default=0.0), "reached": reached}
+    for _ in range(rounds):
+        step_ms: list[float] = []
+        search_ms: list[float] = []
+        reached = 0
+        for s, g in pairs:
+            planner = planner_for(g)
+            q = s.copy()
+            for _ in range(max_steps):
+                t = time.thread_time()
+                st = planner.step(q)
+                dt = (time.thread_time() - t) * 1e3
+                trap = any(e.kind == "trap_detected" for e in st.events)
+                (search_ms if trap else step_ms).append(dt)
+                q = st.next_point
+                if st.reached or st.mode == "stalled" or time.perf_counter() > t_end:
+                    reached += bool(st.reached)
+                    break
+        runs.append((step_ms, search_ms, reached))
+        if time.perf_counter() > t_end:
+            break
+    step_ms, search_ms, reached = runs[0]
+    same = [r[0] for r in runs if len(r[0]) == len(step_ms)]  # a cut-off round is left out
+    best = np.min(np.array(same), axis=0) if same else np.array(step_ms)
+    return {"steps": len(step_ms), "step_median_ms": float(np.median(best)),
+            "step_p99_ms": float(np.percentile(best, 99)), "rounds": len(same),
+            "step_median_first_round_ms": float(np.median(step_ms)),
+            "searches": len(search_ms), "search_max_ms": max(search_ms, default=0.0),
+            "reached": reached}
 
 
 def _child(job: dict[str, Any], conn: Any) -> None:

@@ -508,7 +508,10 @@ def _map_scale_section(part: dict[str, Any], plots: _Plots) -> list[str]:
               "loaded as scenarios (read, convert, cut into pieces); `improved` flies start/goal "
               "pairs about 2-3 km apart in open water across the centre, one fresh process per "
               "map. Step times are CPU time of `Planner.step` (the machine is shared), apart "
-              "from the steps that ran an escape search (\"search\"). *load*: wall / CPU seconds "
+              "from the steps that ran an escape search (\"search\"); the pairs are flown "
+              "in identical rounds (*rounds*) and each step counts its least time over them "
+              "(the planner is deterministic; a shared machine's noise only adds), searches "
+              "from the first round (later ones reuse its route graph). *load*: wall / CPU seconds "
               "of loading the scenario with its chart. *map MB*: the resident memory the "
               "loaded map adds (RSS after loading minus RSS just before, /proc/self/statm); "
               "*peak MB*: the process's high-water mark over load and planning (ru_maxrss, "
@@ -516,10 +519,10 @@ def _map_scale_section(part: dict[str, Any], plots: _Plots) -> list[str]:
               f"before charts (`{m['baseline'] or 'not available'}`) on the same land as plain "
               "polygons, up to where it stops being practical.", ""]
     lines += _table(
-        ["half-width", "vertices", "code", "polygons", "load", "steps", "median", "p99",
-         "searches", "search max", "reached", "map MB", "peak MB"],
+        ["half-width", "vertices", "code", "polygons", "load", "steps", "rounds", "median",
+         "p99", "searches", "search max", "reached", "map MB", "peak MB"],
         [[f"{r['half_width_km']:g} km", str(r["vertices"]), r["code"], str(r.get("pieces", "")),
-          _load(r), str(r.get("steps", "")),
+          _load(r), str(r.get("steps", "")), str(r.get("rounds", 1)),
           _f(r.get("step_median_ms"), 3, " ms"), _f(r.get("step_p99_ms"), 2, " ms"),
           str(r.get("searches", "")), _f(r.get("search_max_ms"), 1, " ms"),
           str(r.get("reached", r.get("failed", ""))), _f(r.get("map_mb"), 0),

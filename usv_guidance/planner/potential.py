@@ -153,7 +153,8 @@ class PointField:
         self._polys = None if obstacles.indexed else Obstacles(polygons=obstacles.polygons)
         self._n_circles = len(self._r)
         self._n_polygons = len(self._psize)
-        self._near: tuple[np.ndarray, float, np.ndarray] | None = None  # see _candidates
+        # see _candidates: where the grid was asked, for what reach, and its answer
+        self._near: tuple[np.ndarray, float, tuple[np.ndarray, ...]] | None = None
         self._prepared: dict[bytes, PointOutlines] = {}  # see _outlines
 
     def __call__(self, q: np.ndarray, goal: np.ndarray, params: ApfParams, *,
@@ -190,8 +191,8 @@ class PointField:
         if self._n_polygons and self.obstacles.indexed:
             # A chart: only the polygons near q can repel; a grid finds them. The others
             # are all beyond rho0, which is the clearance's lower bound for them.
-            cand = self._candidates(q, rho0)
-            bound = np.sqrt(((q - self._pref[cand]) ** 2).sum(-1)) - self._psize[cand]
+            cand, pref, psize = self._candidates(q, rho0)
+            bound = np.sqrt(((q - pref) ** 2).sum(-1)) - psize
             near = cand[bound <= rho0]
             clear = min(clear, rho0)
             if len(near):
@@ -214,16 +215,18 @@ class PointField:
                 clear = min(clear, lower)
         return u, f, clear
 
-    def _candidates(self, q: np.ndarray, rho0: float) -> np.ndarray:
-        """A superset of the chart polygons within rho0 of q: the grid's answer for a wider
-        reach, kept while q stays within the margin (a step moves metres, the grid lookup
-        costs as much as the rest of the field)."""
+    def _candidates(self, q: np.ndarray, rho0: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A superset of the chart polygons within rho0 of q, with their bounding circles
+        (centres, radii): the grid's answer for a wider reach, kept while q stays within the
+        margin (a step moves metres, the grid lookup costs as much as the rest of the field)."""
         hit = self._near
         if hit is not None and hit[1] == rho0 and float(np.hypot(*(q - hit[0]))) <= rho0:
             return hit[2]
         cand = self.obstacles.polygons_near(q, 2.0 * rho0)
-        self._near = (q.copy(), rho0, cand)
-        return cand
+        found = (cand, self._pref[cand], self._psize[cand])
+        self._near = (q.copy(), rho0, found)
+        return found
 
     def _outlines(self, near: np.ndarray) -> PointOutlines:
         """The prepared outlines of the polygons ``near`` (the same few for many steps)."""
