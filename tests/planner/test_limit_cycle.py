@@ -72,6 +72,55 @@ def test_a_long_detour_and_progress_do_not_fire() -> None:
     assert not _fires(spiral)
 
 
+def _every_step(track: np.ndarray, rho: np.ndarray, window: int, min_lag: int,
+                radius: float, progress: float, clear_at: set[int]) -> list[bool]:
+    """The cycle test computed in full at every step: the reference for CycleWatch's bound."""
+    fired = []
+    best_now, seen = math.inf, []  # (k, position, best goal distance up to k)
+    for n, (q, r) in enumerate(zip(track, rho, strict=True)):
+        if n in clear_at:
+            best_now, seen = math.inf, []
+        best_now = min(best_now, r)
+        old = [(p, b) for k, p, b in seen[-window:] if k <= n - min_lag]
+        fired.append(any(np.hypot(*(p - q)) ** 2 <= radius ** 2 and b - best_now < progress
+                         for p, b in old))
+        seen.append((n, q, best_now))
+    return fired
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_distance_bound_skips_only_steps_that_cannot_fire(seed: int) -> None:
+    """Orbits, oscillations, straight runs and jumps: CycleWatch, which runs its vectorised
+    test only when its lower bound comes within the radius, fires exactly where the full test
+    run every step does."""
+    rng = np.random.default_rng(seed)
+    parts, q = [], np.zeros(2)
+    for _ in range(12):
+        kind, n = rng.integers(3), int(rng.integers(20, 120))
+        if kind == 0:  # an orbit of some radius
+            c, r0 = q + rng.normal(0, 30, 2), rng.uniform(10, 60)
+            a = np.linspace(0, rng.uniform(2, 15), n)
+            seg = c + r0 * np.c_[np.cos(a), np.sin(a)]
+        elif kind == 1:  # back and forth
+            seg = q + np.outer(np.sin(np.linspace(0, rng.uniform(3, 20), n)), rng.normal(0, 40, 2))
+        else:  # a straight run with noise
+            seg = q + np.cumsum(rng.normal(0, 5, (n, 2)) + rng.normal(0, 4, 2), axis=0)
+        parts.append(seg)
+        q = seg[-1]
+    track = np.vstack(parts)
+    rho = np.hypot(*(track - [500.0, 500.0]).T)
+    clear_at = set(rng.integers(0, len(track), 3).tolist())
+    watch = CycleWatch(200, 12)
+    got = []
+    for n, (p, r) in enumerate(zip(track, rho, strict=True)):
+        if n in clear_at:
+            watch.clear()
+        got.append(watch.update(p, float(r), 5.0, 5.0))
+    want = _every_step(track, rho, 200, 12, 5.0, 5.0, clear_at)
+    assert got == want
+    assert sum(want) > 0  # the tracks do close cycles
+
+
 def test_clear_forgets() -> None:
     watch = CycleWatch(50, 5)
     for q in _orbit(20.0, 0.9):

@@ -21,6 +21,7 @@ Two named readings of which bearings Eq. (14) sorts (``reading``):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -81,7 +82,10 @@ class CycleWatch:
     at least ``min_lag`` steps earlier when the best goal distance has not improved by
     ``progress`` since then. A detour, however long, never comes back to its own wake, and a
     way out of a cup that passes the way in has come closer to the goal at the cup's bottom.
-    A ring buffer: one vectorised distance test per step, no allocation.
+    A ring buffer, and a lower bound on the distance to the remembered positions (the last
+    exact one less the distance travelled since, lowered by each position as it comes of age):
+    the vectorised test runs only when the bound comes within ``radius``, about one step in
+    ten in open water, and answers exactly as it would every step.
     """
 
     def __init__(self, window: int, min_lag: int) -> None:
@@ -91,22 +95,39 @@ class CycleWatch:
         self.min_lag = min_lag
         self._n = 0
         self._best_now = np.inf
+        self._bound = math.inf  # <= the distance from the last q to every old position
+        self._last: tuple[float, float] | None = None
 
     def clear(self) -> None:
         """Forget every position (a new leg, or a cycle just escaped)."""
         self._k[:] = -1
         self._best_now = np.inf
+        self._bound = math.inf
 
     def update(self, q: np.ndarray, rho_g: float, radius: float, progress: float) -> bool:
         """Remember q (goal distance rho_g); True when it closes a cycle without progress."""
         self._best_now = min(self._best_now, rho_g)
-        old = (self._k >= 0) & (self._k <= self._n - self.min_lag)
+        qx, qy = float(q[0]), float(q[1])
+        if self._last is not None:  # the triangle inequality: q moved this far at most
+            self._bound -= math.hypot(qx - self._last[0], qy - self._last[1])
+        self._last = (qx, qy)
+        w = len(self._k)
+        j = self._n - self.min_lag  # the one position that comes of age now
+        if j >= 0 and self._k[j % w] == j:
+            px, py = self._pos[j % w].tolist()
+            self._bound = min(self._bound, math.hypot(qx - px, qy - py))
         fired = False
-        if old.any():
-            d = self._pos - q
-            near = old & ((d * d).sum(-1) <= radius * radius)
-            fired = bool(near.any()) and bool(
-                (self._best[near] - self._best_now < progress).any())
+        if self._bound <= radius * (1.0 + 1e-9) + 1e-9:
+            old = (self._k >= 0) & (self._k <= j)
+            if old.any():
+                d = self._pos - q
+                d2 = (d * d).sum(-1)
+                near = old & (d2 <= radius * radius)
+                fired = bool(near.any()) and bool(
+                    (self._best[near] - self._best_now < progress).any())
+                self._bound = math.sqrt(float(d2[old].min()))
+            else:
+                self._bound = math.inf
         i = self._n % len(self._k)
         self._pos[i] = q
         self._best[i] = self._best_now
