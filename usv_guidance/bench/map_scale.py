@@ -28,7 +28,7 @@ import numpy as np
 from ..geo import GeoOrigin
 
 __all__ = ["SITE", "HALF_WIDTHS_KM", "BASELINE_REF", "gshhg_file", "coast_geojson",
-           "run_map_scale", "bench_part", "resident_mb", "load_times", "main"]
+           "run_map_scale", "bench_part", "resident_mb", "numpy_op_us", "load_times", "main"]
 
 # The Turku and Aland archipelago: tens of thousands of islands, so every window is real coast.
 SITE = (60.2, 21.5)  # lat, lon
@@ -178,8 +178,18 @@ def _child(job: dict[str, Any], conn: Any) -> None:
         out = {"failed": f"out of memory (limit {job['mem_limit'] >> 30} GB)"}
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     out.update(load_s=load_s, load_cpu_s=load_cpu_s, pieces=pieces, peak_mb=peak,
-               map_mb=map_mb)
+               map_mb=map_mb, numpy_op_us=numpy_op_us())
     conn.send(out)
+
+
+def numpy_op_us() -> float:
+    """The machine's speed at small numpy operations, what a planner step is made of: the
+    least time of a scalar minus a 91-value array, microseconds (on this project's 2-core
+    machines 1.1 us when quiet; a busy host has doubled it, and the steps with it)."""
+    import timeit
+
+    x = np.linspace(0.0, 1.0, 91)
+    return min(timeit.repeat(lambda: 0.5 - x, number=2000, repeat=7)) / 2000 * 1e6
 
 
 def resident_mb() -> float:

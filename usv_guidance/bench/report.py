@@ -511,7 +511,10 @@ def _map_scale_section(part: dict[str, Any], plots: _Plots) -> list[str]:
               "from the steps that ran an escape search (\"search\"); the pairs are flown "
               "in identical rounds (*rounds*) and each step counts its least time over them "
               "(the planner is deterministic; a shared machine's noise only adds), searches "
-              "from the first round (later ones reuse its route graph). *load*: wall / CPU seconds "
+              "from the first round (later ones reuse its route graph). *numpy op*: the "
+              "least time of one small numpy operation (a scalar minus 91 values) in that "
+              "process, the machine's speed at what a step is made of (1.1 us when this "
+              "machine is quiet; a busy host has doubled it). *load*: wall / CPU seconds "
               "of loading the scenario with its chart. *map MB*: the resident memory the "
               "loaded map adds (RSS after loading minus RSS just before, /proc/self/statm); "
               "*peak MB*: the process's high-water mark over load and planning (ru_maxrss, "
@@ -520,13 +523,13 @@ def _map_scale_section(part: dict[str, Any], plots: _Plots) -> list[str]:
               "polygons, up to where it stops being practical.", ""]
     lines += _table(
         ["half-width", "vertices", "code", "polygons", "load", "steps", "rounds", "median",
-         "p99", "searches", "search max", "reached", "map MB", "peak MB"],
+         "p99", "searches", "search max", "reached", "map MB", "peak MB", "numpy op"],
         [[f"{r['half_width_km']:g} km", str(r["vertices"]), r["code"], str(r.get("pieces", "")),
           _load(r), str(r.get("steps", "")), str(r.get("rounds", 1)),
           _f(r.get("step_median_ms"), 3, " ms"), _f(r.get("step_p99_ms"), 2, " ms"),
           str(r.get("searches", "")), _f(r.get("search_max_ms"), 1, " ms"),
           str(r.get("reached", r.get("failed", ""))), _f(r.get("map_mb"), 0),
-          _f(r.get("peak_mb"), 0)] for r in m["rows"]])
+          _f(r.get("peak_mb"), 0), _f(r.get("numpy_op_us"), 2, " us")] for r in m["rows"]])
     lines += plots.add("map_scale.png", "Planner cost against chart size (real coastline)",
                        lambda ax: _plot_map_scale(ax, m["rows"]), size=(10.0, 4.0), ncols=2)
     return lines
