@@ -37,3 +37,20 @@ def test_each_step_counts_its_least_time_and_searches_the_first_round(
     assert out["step_median_first_round_ms"] == pytest.approx(6.0)  # 6, 9, 1
     assert out["step_p99_ms"] == pytest.approx(1.0)
     assert out["searches"] == 1 and out["search_max_ms"] == pytest.approx(40.0)
+
+
+def test_the_goals_are_read_on_the_largest_chart() -> None:
+    from usv_guidance.bench import report
+
+    def rows(median: float, peak: float) -> dict:
+        small = {"code": "new", "vertices": 300, "step_median_ms": 9.0, "step_p99_ms": 9.0,
+                 "search_max_ms": 900.0, "peak_mb": 900.0, "load_s": 0.1}
+        big = {"code": "new", "vertices": 110_000, "step_median_ms": median, "step_p99_ms": 0.4,
+               "search_max_ms": 31.0, "peak_mb": peak, "load_s": 0.5}
+        old = dict(big, code="old", step_median_ms=600.0)
+        return {"map-scale": {"data": {"rows": [small, big, old]}}}
+
+    goal = next(g for g in report.goals(rows(0.11, 284.0)) if g.name.startswith("map scale"))
+    assert goal.met and "110,000 vertices: median 0.110 ms" in goal.measured
+    goal = next(g for g in report.goals(rows(0.25, 310.0)) if g.name.startswith("map scale"))
+    assert not goal.met and goal.gap == "median 0.050 ms over; peak 10.000 MB over"

@@ -144,8 +144,32 @@ def goals(parts: dict[str, dict[str, Any]]) -> list[Goal]:
     out += _quality_goals(q)
     out += _speed_goals(s)
     out += _loop_goals(c)
+    out += _map_scale_goals(parts.get("map-scale", {}).get("data"))
     out += _coastline_goals(parts.get("coastline", {}).get("data"))
     return out
+
+
+_MAP_GOAL = ("map scale, the largest real chart: median step <= 0.2 ms, p99 <= 5 ms, each "
+             "escape search <= 100 ms, peak <= 300 MB, load <= 5 s")
+
+
+def _map_scale_goals(d: dict[str, Any] | None) -> list[Goal]:
+    """Issue 10's goals on the largest window's chart (the new code)."""
+    rows = [] if d is None or "skipped" in d else [
+        r for r in d["rows"] if r.get("code") == "new" and "step_median_ms" in r]
+    if not rows:
+        why = "not run" if d is None else d.get("skipped", "no row measured")
+        return [Goal(_MAP_GOAL, "", why, None, "")]
+    r = max(rows, key=lambda x: x["vertices"])
+    checks = [("median", r["step_median_ms"], 0.2, " ms"), ("p99", r["step_p99_ms"], 5.0, " ms"),
+              ("search", r["search_max_ms"], 100.0, " ms"), ("peak", r["peak_mb"], 300.0, " MB"),
+              ("load", r["load_s"], 5.0, " s")]
+    gaps = [f"{k} {_f(v - lim, 3)}{u} over" for k, v, lim, u in checks if v > lim]
+    return [Goal(_MAP_GOAL, "0.2 ms, 5 ms, 100 ms, 300 MB, 5 s",
+                 f"{r['vertices']:,} vertices: median {_f(r['step_median_ms'], 3)} ms, p99 "
+                 f"{_f(r['step_p99_ms'], 2)} ms, search {_f(r['search_max_ms'], 1)} ms, peak "
+                 f"{_f(r['peak_mb'], 0)} MB, load {_f(r['load_s'], 2)} s",
+                 not gaps, "; ".join(gaps))]
 
 
 def _summary(q: dict[str, Any], suite: str, planner: str) -> dict[str, Any] | None:
