@@ -57,6 +57,25 @@ def test_minima_and_near_distances_equal_the_full_scan(full_scan) -> None:
                                full_scan(lambda: obs.segment_clearance(a, b)), atol=1e-9)
 
 
+def test_a_few_points_and_segments_go_through_the_grid_to_the_same_answer(full_scan) -> None:
+    """One point or segment at a time (the mock's truth, the setpoint guard) is answered by
+    a growing grid search; near the islands, in open water, far off the map, inside one."""
+    obs = _islands(300, 7)
+    rng = np.random.default_rng(8)
+    p = np.vstack([rng.uniform(-2500, 2500, (150, 2)), rng.uniform(-40000, 40000, (20, 2)),
+                   Polygon(obs.polygons[3]).representative_point().coords])
+    q = p + rng.normal(0.0, 80.0, p.shape)
+    q[:5] = p[:5] + rng.normal(0.0, 3000.0, (5, 2))  # long segments
+    ref_c = full_scan(lambda: obs.clearance(p))
+    ref_s = full_scan(lambda: obs.segment_clearance(p, q))
+    got_c = np.array([obs.clearance(x) for x in p])
+    got_s = np.array([obs.segment_clearance(x, y) for x, y in zip(p, q, strict=True)])
+    np.testing.assert_allclose(got_c, ref_c, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got_s, ref_s, rtol=0, atol=1e-9)
+    assert got_c[-1] < 0  # inside an island
+    np.testing.assert_allclose(obs.clearance(p[:3]), ref_c[:3], rtol=0, atol=1e-9)
+
+
 def test_point_field_on_a_large_map_matches_field_at() -> None:
     obs = _islands(300, 3)
     params = PlannerConfig().apf

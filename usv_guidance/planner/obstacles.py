@@ -41,6 +41,10 @@ _CHUNK = 128  # query points per pass on large maps: (N, Q) temporaries stay a f
 # Small maps scan every edge; past this many (segment, edge) pairs a query goes in slices
 # (a 3,000-step path against 35 pieces of 126 edges made 1.3 GB of temporaries at once).
 _SCAN_ELEMENTS = 1 << 18
+# Up to this many points (or segments) a chart answers clearance queries one by one through the
+# grid; more go through the bounding-circle screen at once.
+_FEW = 4
+_GROW_CELLS = 16  # the grid search's widest reach, in cells (33 x 33 cells read)
 
 
 def _pack(polys: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
@@ -179,7 +183,11 @@ class Obstacles:
 
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """(...,) signed distance to the nearest obstacle; +inf when there is none."""
-        d = self.distance(points)
+        p = np.asarray(points, dtype=float)
+        if self.indexed and p.size <= 2 * _FEW:
+            flat = p.reshape(-1, 2)
+            return np.array([self._clearance_near(q) for q in flat]).reshape(p.shape[:-1])
+        d = self.distance(p)
         if d.shape[-1] == 0:
             return np.full(d.shape[:-1], np.inf)
         return d.min(axis=-1)
@@ -203,7 +211,12 @@ class Obstacles:
             # Closest point of each segment to each circle centre.
             d = point_segment_distance(self.centers, a[..., None, :], b[..., None, :])
             out = np.minimum(out, (d - self.radii).min(axis=-1))
-        if self.indexed:
+        if self.indexed and math.prod(shape) <= _FEW:
+            fa = np.broadcast_to(a, shape + (2,)).reshape(-1, 2)
+            fb = np.broadcast_to(b, shape + (2,)).reshape(-1, 2)
+            near = [self._segment_near(x, y) for x, y in zip(fa, fb, strict=True)]
+            out = np.minimum(out, np.array(near).reshape(shape))
+        elif self.indexed:
             out = np.minimum(out, self._segments_indexed(a, b, shape))
         elif self.n_polygons and math.prod(shape) * self._a.shape[0] * self._a.shape[1] > (
                 _SCAN_ELEMENTS):
@@ -284,11 +297,60 @@ class Obstacles:
         ends = np.r_[first[1:], len(members)].tolist()
         cells = dict(zip(zip(row[first].tolist(), col[first].tolist(), strict=True),
                          zip(first.tolist(), ends, strict=True), strict=True))
-        grid = {"origin": origin, "cell": cell, "cells": cells, "members": members}
+        extent = (hi.max(axis=0) - origin) if len(lo) else np.zeros(2)
+        grid = {"origin": origin, "cell": cell, "cells": cells, "members": members,
+                "extent": extent}
         object.__setattr__(self, "_grid_cache", grid)
         return grid
 
     # ------------------------------------------------------------------ helpers
+    def _clearance_near(self, q: np.ndarray) -> float:
+        """``clearance`` of one point on a chart, through the grid: the polygons within a
+        growing reach, measured exactly, until the nearest lies within the reach (what lies
+        beyond is farther). The bounding-circle screen reads every piece (3 ms a point on a
+        107k-vertex chart; the mock SITL's truth asks every tick)."""
+        best = math.inf
+        if self.n_circles:
+            best = float((np.linalg.norm(q - self.centers, axis=-1) - self.radii).min())
+        got = self._grow(q, 0.0, best, lambda k: float(
+            outline_nearest(q, *self.edges(k))[0].min()))
+        return float(self.distance(q).min()) if got is None else got
+
+    def _segment_near(self, a: np.ndarray, b: np.ndarray) -> float:
+        """``segment_clearance`` of one segment on a chart, through the grid as
+        :meth:`_clearance_near` (about its midpoint, the reach less half its length)."""
+        best = math.inf
+        if self.n_circles:
+            best = float((point_segment_distance(self.centers, a, b) - self.radii).min())
+
+        def exact(k: np.ndarray) -> float:
+            ea, eb = self.edges(k)
+            d = segment_segment_distance(a[None, None, :], b[None, None, :], ea, eb).min(-1)
+            inside = np.minimum(outline_nearest(a, ea, eb)[0], outline_nearest(b, ea, eb)[0])
+            return float(np.where(inside < 0, inside, d).min())
+
+        got = self._grow((a + b) / 2.0, float(np.hypot(*(b - a))) / 2.0, best, exact)
+        return float(self._segments_indexed(a, b, ())) if got is None else got
+
+    def _grow(self, q: np.ndarray, half: float, best: float, exact: object) -> float | None:
+        """min(best, the polygons' exact distance) from ``exact(indices)``: polygons within
+        ``reach`` of q are asked, reach growing until the least found lies within
+        ``reach - half`` (every polygon not found is farther), or cannot beat ``best``.
+        None far from every polygon (a reach of more than ``_GROW_CELLS`` cells: the grid
+        lookup would read thousands of cells), where the caller takes the screen."""
+        grid = self._grid()
+        lo, hi = grid["origin"], grid["origin"] + grid["extent"]
+        span = float(np.hypot(*np.maximum(np.abs(q - lo), np.abs(q - hi))))  # reaches all
+        reach = grid["cell"] + half
+        while True:
+            k = self.polygons_near(q, reach)
+            m = exact(k) if len(k) else math.inf  # type: ignore[operator]
+            if m <= reach - half or reach - half >= best or reach >= span:
+                return min(best, m)
+            reach = min(max(m + half, 2.0 * reach), span)
+            if reach > _GROW_CELLS * grid["cell"] + half:
+                return None
+
     def _candidates(self, centre_dist: np.ndarray, floor: float) -> np.ndarray:
         """(N, Q) the (query, polygon) pairs to compute exactly, from centre distances (N, Q).
 
