@@ -312,8 +312,11 @@ class Obstacles:
         best = math.inf
         if self.n_circles:
             best = float((np.linalg.norm(q - self.centers, axis=-1) - self.radii).min())
-        got = self._grow(q, 0.0, best, lambda k: float(
-            outline_nearest(q, *self.edges(k))[0].min()))
+        def exact(k: np.ndarray) -> float:
+            k = k[self._candidates(np.linalg.norm(q - self._pref[k], axis=-1), -np.inf, k)]
+            return float(outline_nearest(q, *self.edges(k))[0].min())
+
+        got = self._grow(q, 0.0, best, exact)
         return float(self.distance(q).min()) if got is None else got
 
     def _segment_near(self, a: np.ndarray, b: np.ndarray) -> float:
@@ -324,6 +327,7 @@ class Obstacles:
             best = float((point_segment_distance(self.centers, a, b) - self.radii).min())
 
         def exact(k: np.ndarray) -> float:
+            k = k[self._candidates(point_segment_distance(self._pref[k], a, b), -np.inf, k)]
             ea, eb = self.edges(k)
             d = segment_segment_distance(a[None, None, :], b[None, None, :], ea, eb).min(-1)
             inside = np.minimum(outline_nearest(a, ea, eb)[0], outline_nearest(b, ea, eb)[0])
@@ -351,16 +355,19 @@ class Obstacles:
             if reach > _GROW_CELLS * grid["cell"] + half:
                 return None
 
-    def _candidates(self, centre_dist: np.ndarray, floor: float) -> np.ndarray:
-        """(N, Q) the (query, polygon) pairs to compute exactly, from centre distances (N, Q).
+    def _candidates(self, centre_dist: np.ndarray, floor: float,
+                    which: np.ndarray | None = None) -> np.ndarray:
+        """(N, Q) the (query, polygon) pairs to compute exactly, from centre distances (N, Q)
+        (or of the polygons ``which`` only, along the last axis).
 
         A polygon's boundary lies within its bounding circle, so its distance is between
         centre_dist - size and centre_dist + size; the pairs whose lower bound reaches the
         nearest upper bound (or ``floor``) are the only ones that can set a minimum or come
         within ``floor``.
         """
-        lower = centre_dist - self._psize
-        cut = np.maximum((centre_dist + self._psize).min(axis=-1, keepdims=True), floor)
+        size = self._psize if which is None else self._psize[which]
+        lower = centre_dist - size
+        cut = np.maximum((centre_dist + size).min(axis=-1, keepdims=True), floor)
         return lower <= cut
 
     def _polys_indexed(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
