@@ -162,7 +162,7 @@ class PointOutlines:
         self.by = b[..., 1].copy()
         self.abx, self.aby = b[..., 0] - self.ax, self.by - self.ay
         self.len2 = np.maximum(self.abx * self.abx + self.aby * self.aby, EPS)
-        self.denom = np.where(self.by != self.ay, self.by - self.ay, 1.0)
+        self.denom = np.where(self.aby != 0.0, self.aby, 1.0)
         self.rows = np.arange(len(self.ax))
 
     def nearest(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ exactly as before.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -328,15 +328,14 @@ class Obstacles:
 
         def exact(k: np.ndarray) -> float:
             k = k[self._candidates(point_segment_distance(self._pref[k], a, b), -np.inf, k)]
-            ea, eb = self.edges(k)
-            d = segment_segment_distance(a[None, None, :], b[None, None, :], ea, eb).min(-1)
-            inside = np.minimum(outline_nearest(a, ea, eb)[0], outline_nearest(b, ea, eb)[0])
-            return float(np.where(inside < 0, inside, d).min())
+            return float(self._to_pieces(np.broadcast_to(a, (len(k), 2)),
+                                         np.broadcast_to(b, (len(k), 2)), k).min())
 
         got = self._grow((a + b) / 2.0, float(np.hypot(*(b - a))) / 2.0, best, exact)
         return float(self._segments_indexed(a, b, ())) if got is None else got
 
-    def _grow(self, q: np.ndarray, half: float, best: float, exact: object) -> float | None:
+    def _grow(self, q: np.ndarray, half: float, best: float,
+              exact: Callable[[np.ndarray], float]) -> float | None:
         """min(best, the polygons' exact distance) from ``exact(indices)``: polygons within
         ``reach`` of q are asked, reach growing until the least found lies within
         ``reach - half`` (every polygon not found is farther), or cannot beat ``best``.
@@ -348,7 +347,7 @@ class Obstacles:
         reach = grid["cell"] + half
         while True:
             k = self.polygons_near(q, reach)
-            m = exact(k) if len(k) else math.inf  # type: ignore[operator]
+            m = exact(k) if len(k) else math.inf
             if m <= reach - half or reach - half >= best or reach >= span:
                 return min(best, m)
             reach = min(max(m + half, 2.0 * reach), span)
@@ -398,11 +397,16 @@ class Obstacles:
         cd = point_segment_distance(self._pref, fa[:, None, :], fb[:, None, :])  # (N, Q)
         e, k = np.nonzero(self._candidates(cd, -np.inf))
         out = np.full(len(fa), np.inf)
-        ea, eb = self.edges(k)
-        d = segment_segment_distance(fa[e, None, :], fb[e, None, :], ea, eb).min(axis=-1)
-        inside = np.minimum(outline_nearest(fa[e], ea, eb)[0], outline_nearest(fb[e], ea, eb)[0])
-        np.minimum.at(out, e, np.where(inside < 0, inside, d))
+        np.minimum.at(out, e, self._to_pieces(fa[e], fb[e], k))
         return out.reshape(shape)
+
+    def _to_pieces(self, a: np.ndarray, b: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """(E,) signed distance of each segment a -> b (E, 2) to polygon k (E,): to its edges,
+        or, with an end inside it, that end's (negative) distance."""
+        ea, eb = self.edges(k)
+        d = segment_segment_distance(a[:, None, :], b[:, None, :], ea, eb).min(axis=-1)
+        inside = np.minimum(outline_nearest(a, ea, eb)[0], outline_nearest(b, ea, eb)[0])
+        return np.where(inside < 0, inside, d)
 
     def _circles(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         diff = p[..., None, :] - self.centers  # (..., C, 2)

@@ -272,11 +272,7 @@ class VisibilityGraph:
             return ok, int(tan.sum())
         i = u - 2
         # Tangent at u first (one node: no gathers), then at the far end for what is left.
-        pv, nv = self._pv[i], self._nv[i]
-        c1 = rel[:, 0] * pv[1] - rel[:, 1] * pv[0]
-        c2 = rel[:, 0] * nv[1] - rel[:, 1] * nv[0]
-        at_u = np.flatnonzero((c1 * c2 >= -1e-12 * np.einsum("ij,ij->i", rel, rel)
-                               * self._pn[i]) & (cand != i))
+        at_u = np.flatnonzero(self._tangent(i, rel) & (cand != i))
         tan = np.zeros(len(cand), dtype=bool)
         tan[at_u] = self._tangent(cand[at_u], -rel[at_u])
         tested = self._tested.get(i)
@@ -350,12 +346,13 @@ class VisibilityGraph:
         sure[meets] = shapely.intersects(inner, segs[~free[rest]])
         return free, sure
 
-    def _tangent(self, idx: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """Whether the line from node idx along d (E, 2) leaves both outline neighbours of the
-        node on one side (or on it): sin(d, prev) * sin(d, next) >= -1e-12."""
+    def _tangent(self, idx: np.ndarray | int, d: np.ndarray) -> np.ndarray:
+        """Whether the line from node idx (E,) along d (E, 2) leaves both outline neighbours of
+        the node on one side (or on it): sin(d, prev) * sin(d, next) >= -1e-12. One node
+        (an int) for every line: its neighbours are not gathered E times."""
         pv, nv = self._pv[idx], self._nv[idx]
-        c1 = d[:, 0] * pv[:, 1] - d[:, 1] * pv[:, 0]
-        c2 = d[:, 0] * nv[:, 1] - d[:, 1] * nv[:, 0]
+        c1 = d[:, 0] * pv[..., 1] - d[:, 1] * pv[..., 0]
+        c2 = d[:, 0] * nv[..., 1] - d[:, 1] * nv[..., 0]
         return c1 * c2 >= -1e-12 * np.einsum("ij,ij->i", d, d) * self._pn[idx]
 
 
