@@ -117,6 +117,23 @@ class Record:
         elif kind == "COMMAND_ACK":
             self.acks.append((self.t, m.command, m.result))
 
+    def settled_current(self) -> list[tuple[int, int, int, int]]:
+        """The MISSION_CURRENT changes without AUTO's start-up state. Rover's ModeAuto::_enter()
+        only sets ``waiting_to_start``; the mission starts on the next ModeAuto::update(), one
+        loop later (Rover/mode_auto.cpp). A MISSION_CURRENT streamed in between reads
+        NOT_STARTED in AUTO at the item before, then ACTIVE at the item resumed (the same) or
+        started (the first NAV command, AP_Mission::start()): the real SITL shows it in about
+        one flight of ten. AssertionError if such a state outlived one 1 Hz stream period."""
+        out: list[tuple[int, int, int, int]] = []
+        for (t, *now), nxt in zip(self.current, [*self.current[1:], None], strict=True):
+            seq, total, state, in_auto = now
+            if (nxt is not None and state == mav.MISSION_STATE_NOT_STARTED and in_auto
+                    and nxt[1] >= seq and tuple(nxt[2:]) == (total, mav.MISSION_STATE_ACTIVE, 1)):
+                assert nxt[0] - t <= 1.1, f"AUTO waited {nxt[0] - t:.1f} s to start at {seq}"
+                continue
+            out.append((seq, total, state, in_auto))
+        return out
+
     def seqs(self) -> list[int]:
         """The MISSION_CURRENT sequence as it changed (repeats collapsed)."""
         out: list[int] = []

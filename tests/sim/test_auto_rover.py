@@ -303,7 +303,8 @@ def test_the_same_auto_assist_flight_on_mock_and_real_sitl(auto_sitl: str) -> No
     finally:
         link.close()
     # what a client sees: the MISSION_CURRENT sequence with its fields, reports, texts, ACKs
-    assert [c[1:] for c in mock.current] == [c[1:] for c in real.current]
+    assert mock.settled_current() == real.settled_current()
+    assert [c[1:] for c in mock.current] == mock.settled_current()  # the mock starts at once
     # WP1's and WP3's reports are overwritten by the DO commands behind them; item 4 reports
     # again when the hand-back runs it once more
     assert [s for _, s in mock.reached] == [s for _, s in real.reached] == [2, 4, 4, 5, 6]
@@ -322,3 +323,15 @@ def test_the_same_auto_assist_flight_on_mock_and_real_sitl(auto_sitl: str) -> No
     for leg, tol in LEG_TOLERANCE.items():
         assert times_mock[leg] == pytest.approx(times_real[leg], rel=tol), (
             leg, times_mock, times_real)
+
+
+def test_only_autos_one_update_wait_to_start_is_folded():
+    rec = Record()
+    rec.current = [(0.0, 0, 6, NOT_STARTED, 1), (0.4, 1, 6, ACTIVE, 1),  # a start
+                   (3.0, 3, 6, NOT_STARTED, 0), (5.0, 3, 6, NOT_STARTED, 1),  # a resume
+                   (5.6, 3, 6, ACTIVE, 1), (9.0, 4, 6, NOT_STARTED, 1), (9.5, 3, 6, ACTIVE, 1)]
+    assert rec.settled_current() == [(1, 6, ACTIVE, 1), (3, 6, NOT_STARTED, 0),
+                                     (3, 6, ACTIVE, 1), (4, 6, NOT_STARTED, 1), (3, 6, ACTIVE, 1)]
+    rec.current[4] = (7.0, 3, 6, ACTIVE, 1)  # waiting two stream periods is not one update
+    with pytest.raises(AssertionError, match="waited 2.0 s"):
+        rec.settled_current()
