@@ -185,7 +185,7 @@ def _child(job: dict[str, Any], conn: Any) -> None:
 def numpy_op_us() -> float:
     """The machine's speed at small numpy operations, what a planner step is made of: the
     least time of a scalar minus a 91-value array, microseconds (on this project's 2-core
-    machines 1.1 us when quiet; a busy host has doubled it, and the steps with it)."""
+    machines 0.65-1.1 us when quiet; a busy host has doubled it, and the steps with it)."""
     import timeit
 
     x = np.linspace(0.0, 1.0, 91)
