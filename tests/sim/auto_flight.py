@@ -17,6 +17,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from itertools import zip_longest
 from typing import Protocol
 
 from pymavlink import mavutil
@@ -125,7 +126,7 @@ class Record:
         started (the first NAV command, AP_Mission::start()): the real SITL shows it in about
         one flight of ten. AssertionError if such a state outlived one 1 Hz stream period."""
         out: list[tuple[int, int, int, int]] = []
-        for (t, *now), nxt in zip(self.current, [*self.current[1:], None], strict=True):
+        for (t, *now), nxt in zip_longest(self.current, self.current[1:]):
             seq, total, state, in_auto = now
             if (nxt is not None and state == mav.MISSION_STATE_NOT_STARTED and in_auto
                     and nxt[1] >= seq and tuple(nxt[2:]) == (total, mav.MISSION_STATE_ACTIVE, 1)):
