@@ -160,7 +160,7 @@ def test_load_times_loads_a_chart_in_fresh_processes(tmp_path: Path, monkeypatch
                                         "goal": [-500.0, -400.0], "chart_margin_m": 0}))
         return scen, chart, 3
 
-    monkeypatch.setattr(map_scale, "_write_chart", tiny)
+    monkeypatch.setattr(map_scale, "write_chart", tiny)
     rows = map_scale.load_times(1.0, 2)
     assert [r["code"] for r in rows] == ["this", "this"]
     assert all(r["wall_s"] > 0 and r["cpu_s"] >= 0 and r["vertices"] == 3 for r in rows)

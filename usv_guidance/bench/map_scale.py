@@ -28,7 +28,8 @@ import numpy as np
 from ..geo import GeoOrigin
 
 __all__ = ["SITE", "HALF_WIDTHS_KM", "BASELINE_REF", "gshhg_file", "coast_geojson",
-           "run_map_scale", "bench_part", "resident_mb", "numpy_op_us", "load_times", "main"]
+           "open_water", "write_chart", "run_map_scale", "bench_part", "resident_mb",
+           "numpy_op_us", "load_times", "main"]
 
 # The Turku and Aland archipelago: tens of thousands of islands, so every window is real coast.
 SITE = (60.2, 21.5)  # lat, lon
@@ -73,7 +74,7 @@ def coast_geojson(lat: float, lon: float, half_km: float) -> dict[str, Any]:
     return {"type": "FeatureCollection", "features": feats}
 
 
-def _open_water(obstacles: Any, reach_m: float, rng: np.random.Generator,
+def open_water(obstacles: Any, reach_m: float, rng: np.random.Generator,
                 clearance: float, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """n start/goal pairs in water either side of the centre, lines across land if possible."""
     pairs: list[tuple[np.ndarray, np.ndarray]] = []
@@ -235,10 +236,10 @@ def run_map_scale(half_widths_km: tuple[float, ...] = HALF_WIDTHS_KM, *,
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         for h in half_widths_km:
-            scen, chart, vertices = _write_chart(Path(tmp), h)
+            scen, chart, vertices = write_chart(Path(tmp), h)
             obstacles = load_scenario(scen).obstacles
             reach = min(1500.0, 700.0 * h)
-            chosen = _open_water(obstacles, reach, np.random.default_rng(1), 120.0, pairs)
+            chosen = open_water(obstacles, reach, np.random.default_rng(1), 120.0, pairs)
             polys = Path(tmp) / f"coast_{h:g}.npz"
             land = read_chart(chart, GeoOrigin(lat=lat, lon=lon))
             np.savez(polys, *[np.asarray(p.exterior.coords)[:-1] for p in land])
@@ -252,7 +253,7 @@ def run_map_scale(half_widths_km: tuple[float, ...] = HALF_WIDTHS_KM, *,
     return rows
 
 
-def _write_chart(tmp: Path, half_km: float) -> tuple[Path, Path, int]:
+def write_chart(tmp: Path, half_km: float) -> tuple[Path, Path, int]:
     """The window as a GeoJSON chart and a scenario naming it (unclipped): their paths and the
     chart's vertex count."""
     import yaml
@@ -292,7 +293,7 @@ def load_times(half_km: float = 85.0, repeat: int = 5, *, ref: str | None = None
     machine load. One row per load: code (``this`` or the ref), wall_s, cpu_s."""
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
-        scen, _, vertices = _write_chart(Path(tmp), half_km)
+        scen, _, vertices = write_chart(Path(tmp), half_km)
         old = None
         if ref:
             (Path(tmp) / "ref").mkdir()
