@@ -27,7 +27,7 @@ from ..scenario import GeoOrigin
 from ..sim import SimConfig
 from ..sim.autopilot import Autopilot
 from ..sim.dynamics import BoatState
-from ..sim.modes import MODE_NUMBERS
+from ..sim.mode_numbers import MODE_NUMBERS
 
 __all__ = ["Setpoints", "setpoints_from_tlog", "fly_open_loop"]
 

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from .gcs import CRITICAL, INFO
-from .modes import AUTO, NEEDS_POSITION, NEEDS_VELOCITY, NOT_ARMABLE
+from .mode_numbers import AUTO, NEEDS_POSITION, NEEDS_VELOCITY, NOT_ARMABLE
 
 __all__ = ["ArmingMixin", "FORCE_ARM", "FORCE_ARM_DISARM"]
 

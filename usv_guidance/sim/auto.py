@@ -40,7 +40,7 @@ from typing import Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from .mission import MISSION, MissionItem, MissionStore
-from .modes import ACRO, MANUAL
+from .mode_numbers import ACRO, MANUAL
 from .nav import Estimate, Navigator, NavLimits
 from .params import ParamTable
 

@@ -17,7 +17,7 @@ The class is a facade over ArduPilot's own seams, each a mixin module named afte
 ArduPilot source it mirrors (as Rover's methods are spread over failsafe.cpp, mode*.cpp,
 GCS_MAVLink_Rover.cpp): gcs.py (GCS_Common handlers), commands.py (COMMAND_LONG/INT),
 guided.py (mode_guided.cpp), mode.py (mode changes, loiter, RTL), failsafe.py, arming.py,
-fence.py (AC_Fence destination check). Around them: modes.py (mode numbers), nav.py (the
+fence.py (AC_Fence destination check). Around them: mode_numbers.py (mode numbers), nav.py (the
 navigation controllers), auto.py (AUTO's mission runner), mission.py (mission/fence protocol),
 streams.py (per-link intervals), telemetry.py (message contents), params.py, dynamics.py (the
 boat), location.py, truth.py.
@@ -59,7 +59,7 @@ from .guided import GuidedMixin, GuidedState
 from .location import latlon_e7_to_ne, ne_to_latlon
 from .mission import MISSION, MissionItem, MissionStore
 from .mode import ModeMixin
-from .modes import MANUAL, MODE_NAMES, MODE_NUMBERS
+from .mode_numbers import MANUAL, MODE_NAMES, MODE_NUMBERS
 from .nav import Estimate, Navigator, NavLimits
 from .params import ParamTable
 from .streams import LinkStreams

@@ -19,7 +19,7 @@ from .gcs import ACCEPTED, DENIED, FAILED, UNSUPPORTED, Msg
 from .guided import GuidedMixin
 from .location import valid_latlon
 from .mission import MissionItem
-from .modes import AUTO, RTL
+from .mode_numbers import AUTO, RTL
 from .streams import STREAMABLE
 
 __all__ = ["CommandsMixin"]

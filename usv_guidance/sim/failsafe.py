@@ -4,7 +4,7 @@ FS_TIMEOUT more, triggers FS_ACTION. A mixin of :class:`~usv_guidance.sim.autopi
 from __future__ import annotations
 
 from .gcs import INFO, WARNING, Msg
-from .modes import AUTO, HOLD, RTL, SMART_RTL
+from .mode_numbers import AUTO, HOLD, RTL, SMART_RTL
 
 __all__ = ["FailsafeMixin", "GCS_CHECK_TICKS"]
 

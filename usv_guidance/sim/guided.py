@@ -14,7 +14,7 @@ from .dynamics import wrap_pi
 from .gcs import ACCEPTED, DENIED, FAILED, INFO, WARNING, Msg, mission_ack
 from .location import valid_latlon
 from .mission import GLOBAL_FRAMES
-from .modes import GUIDED
+from .mode_numbers import GUIDED
 from .nav import Estimate, NavLimits
 
 __all__ = ["GuidedMixin", "GuidedState"]

@@ -1,6 +1,6 @@
 """Mode changes and the navigating modes' shared parts (Rover/mode.cpp: Mode::enter(),
 set_desired_location(), set_desired_speed(), get_desired_location(); mode_loiter.cpp and
-mode_rtl.cpp). Mode numbers are in modes.py, GUIDED in guided.py, AUTO in auto.py.
+mode_rtl.cpp). Mode numbers are in mode_numbers.py, GUIDED in guided.py, AUTO in auto.py.
 A mixin of :class:`~usv_guidance.sim.autopilot.Autopilot`."""
 
 from __future__ import annotations
@@ -12,7 +12,16 @@ from .fence import destination_allowed
 from .gcs import INFO, WARNING
 from .guided import GuidedState
 from .location import valid_latlon
-from .modes import AUTO, ENTERABLE, GUIDED, LOITER, NEEDS_POSITION, NEEDS_VELOCITY, RTL, SMART_RTL
+from .mode_numbers import (
+    AUTO,
+    ENTERABLE,
+    GUIDED,
+    LOITER,
+    NEEDS_POSITION,
+    NEEDS_VELOCITY,
+    RTL,
+    SMART_RTL,
+)
 from .nav import Estimate, NavLimits
 
 __all__ = ["ModeMixin"]

@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from ..scenario import GeoOrigin
 from .dynamics import wrap_pi
 from .location import ne_to_latlon
-from .modes import AUTO, AUTOPILOT_MODES, HOLD, INITIALISING, MANUAL_INPUT
+from .mode_numbers import AUTO, AUTOPILOT_MODES, HOLD, INITIALISING, MANUAL_INPUT
 from .nav import Estimate
 from .params import ParamTable
 
