@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from usv_guidance.testing.ardupilot import ENV_VAR, RunningSitl, ardupilot_sitl, instance_is_free
+from usv_guidance.api.ardupilot import ENV_VAR, RunningSitl, ardupilot_sitl, instance_is_free
 
 REPO = Path(__file__).resolve().parents[1]
 SITL_DIR = Path(os.environ.get(ENV_VAR) or REPO.parent / "shared" / "ardupilot-sitl")

@@ -1,4 +1,4 @@
-"""usv_guidance.testing.ardupilot: finding start-boat, starting it, and killing it whole.
+"""usv_guidance.api.ardupilot: finding start-boat, starting it, and killing it whole.
 
 A stand-in launcher (a script that listens where SERIAL0 would and leaves a child process
 behind) checks the process handling without ArduPilot; the last test starts the real one."""
@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from usv_guidance.testing import ardupilot as ap
-from usv_guidance.testing.ardupilot import ArduPilotSitlError, ardupilot_sitl, serial_port
+from usv_guidance.api import ardupilot as ap
+from usv_guidance.api.ardupilot import ArduPilotSitlError, ardupilot_sitl, serial_port
 
 FAKE = """#!{python}
 # start-boat stand-in: -I N ... --workdir DIR; listens on SERIAL0, leaves a child behind

@@ -115,7 +115,7 @@ def fly_fresh(path: Path, url: str, log_dir: Path, *extra: str,
 def main(argv: list[str] | None = None) -> int:
     import tempfile
 
-    from usv_guidance.testing.ardupilot import ENV_VAR, ardupilot_sitl, instance_is_free
+    from usv_guidance.api.ardupilot import ENV_VAR, ardupilot_sitl, instance_is_free
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="*", type=Path,

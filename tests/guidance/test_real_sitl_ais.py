@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from usv_guidance.api.ardupilot import DEFAULT_HOME
 from usv_guidance.api.simstate import SimstateTruth, follow_simstate
 from usv_guidance.config import load_config
 from usv_guidance.geo import latlon_to_ned
@@ -30,7 +31,6 @@ from usv_guidance.guidance.events import read_events
 from usv_guidance.mavlink.codec import MavlinkCodec, mavlink
 from usv_guidance.mavlink.tlog import read_tlog
 from usv_guidance.scenario import load_scenario
-from usv_guidance.testing.ardupilot import DEFAULT_HOME
 
 from .real_sitl_flights import fly_fresh
 

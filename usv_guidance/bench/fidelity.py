@@ -293,7 +293,7 @@ def _under_way(rows: np.ndarray) -> float:
 
 # ---------------------------------------------------------------------------------- real SITL
 # Starts a real SITL for (speedup, home=(lat, lon, alt, heading)); what it yields has ``url``
-# (SERIAL0) and ``serial_url(n)``. The caller supplies it (usv_guidance.testing.ardupilot,
+# (SERIAL0) and ``serial_url(n)``. The caller supplies it (usv_guidance.api.ardupilot,
 # wired in by the command line), so this layer never launches processes itself.
 Launcher = Callable[[float, tuple[float, float, float, float]], AbstractContextManager[Any]]
 

@@ -151,13 +151,13 @@ def _run_part(part: str, config: Any, args: argparse.Namespace, mapper: Any,
 
 def _fidelity(args: argparse.Namespace) -> int:
     """The fidelity suite: its own doc (docs/fidelity.md, data in docs/fidelity/)."""
-    from ..bench import fidelity
-    from ..testing.ardupilot import (
+    from ..api.ardupilot import (
         ArduPilotSitlError,
         ardupilot_sitl,
         find_start_boat,
         instance_is_free,
     )
+    from ..bench import fidelity
 
     if args.suite != ["fidelity"]:
         raise ConfigError("<cli>", "--suite", "fidelity runs alone (it needs ArduPilot SITL)")
