@@ -63,8 +63,8 @@ def main() -> None:
     from usv_guidance.cli import build_parser
 
     build_parser()  # import every command module once, before forking
-    # and what commands import lazily (plotting), so that each child starts warm
-    for name in ("matplotlib", "usv_guidance.cli.plotting"):
+    # and what commands import lazily (figures), so that each child starts warm
+    for name in ("matplotlib", "usv_guidance.cli.figures"):
         with contextlib.suppress(ImportError):
             __import__(name)
     results = []

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from usv_guidance.cli import main
+from usv_guidance.cli.figures import split_by_mode, time_in_modes
 from usv_guidance.cli.plot import load_flight, modes_along, track_from_events
-from usv_guidance.cli.plotting import split_by_mode, time_in_modes
 from usv_guidance.geo import ned_to_latlon
 from usv_guidance.guidance.events import EventLog
 from usv_guidance.mavlink.codec import MavlinkCodec

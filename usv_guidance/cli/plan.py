@@ -55,7 +55,7 @@ def main(args: argparse.Namespace) -> int:
         write_atomic(args.events, lambda f: f.writelines(
             json.dumps(e.to_dict()) + "\n" for e in result.events))
     if args.plot is not None:
-        from .plotting import plot_run
+        from .figures import plot_run
 
         planner_cfg = replace_nested(config.planner, scenario.planner_overrides,
                                      source=scenario.source, key="planner")

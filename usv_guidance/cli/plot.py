@@ -28,7 +28,7 @@ from ..guidance.events import read_events
 from ..mavlink.tlog import read_tlog
 from ..planner.obstacles import Obstacles
 from ..scenario import load_scenario
-from .plotting import Flight, plot_flight
+from .figures import Flight, plot_flight
 
 __all__ = ["register", "main", "load_flight", "track_from_tlog", "track_from_events",
            "modes_along"]

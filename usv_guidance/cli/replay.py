@@ -110,7 +110,7 @@ def main(args: argparse.Namespace) -> int:
         write_atomic(args.events, lambda f: f.writelines(
             json.dumps(e) + "\n" for e in result["events"]))
     if args.plot is not None:
-        from .plotting import plot_run
+        from .figures import plot_run
 
         run_result = _as_run_result(result)
         cfg = session.planner_config
