@@ -6,7 +6,7 @@ the run (dotted, a square at its start) and the closest point of approach (a lin
 ship and the vessel at that moment, labelled with the distance). Right: the heading-angle
 curve. The plot is east to the right and north up, the way a chart is read.
 
-:func:`plot_flight` draws a flown run (a :class:`Flight`, read from its logs) the same way:
+:func:`plot_flight` draws a flown run (a :class:`FlightLog`, read from its logs) the same way:
 obstacles as their outlines (patches, so any map size draws), the track coloured by the
 autopilot's mode (AUTO, GUIDED, any other: :func:`split_by_mode`), the goals, each trap
 (crosses, limit cycles in another colour) and its virtual target, AUTO-assist's take-overs and
@@ -28,7 +28,7 @@ from ..planner.obstacles import Obstacles
 from ..planner.traffic_run import TrafficRun
 from ..scenario import Scenario
 
-__all__ = ["plot_run", "Flight", "plot_flight", "mode_class", "split_by_mode", "time_in_modes"]
+__all__ = ["plot_run", "FlightLog", "plot_flight", "mode_class", "split_by_mode", "time_in_modes"]
 
 # How a flown track is drawn per autopilot mode: AUTO (the autopilot's own mission), GUIDED
 # (the service steering), anything else.
@@ -154,7 +154,7 @@ def _draw_heading(ax, result: RunResult) -> None:
 
 # ---------------------------------------------------------------------- flown runs
 @dataclass(frozen=True)
-class Flight:
+class FlightLog:
     """A flown run as read from its logs: [n, e] m in the autopilot's local frame.
 
     track (N, 2), t (N,) s of the autopilot's clock, heading_deg (N,) the autopilot's heading
@@ -189,7 +189,7 @@ class Flight:
                                             if k])
 
     def with_scenario(self, obstacles: Obstacles, start: np.ndarray, goals: np.ndarray,
-                      name: str) -> Flight:
+                      name: str) -> FlightLog:
         """The flight over a scenario's obstacles (its goals when the log named none)."""
         return replace(self, obstacles=obstacles, name=self.name or name,
                        start=start if self.start is None else self.start,
@@ -228,7 +228,7 @@ def time_in_modes(t: np.ndarray, modes: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def plot_flight(flight: Flight, out: IO) -> None:
+def plot_flight(flight: FlightLog, out: IO) -> None:
     """Render ``flight`` as a PNG into the binary file ``out``."""
     import matplotlib
 
@@ -262,7 +262,7 @@ def _draw_outlines(ax, obs: Obstacles) -> None:
         ax.add_collection(PatchCollection(patches, facecolor="0.35", edgecolor="0.2", lw=0.5))
 
 
-def _draw_flight_map(ax, flight: Flight) -> None:
+def _draw_flight_map(ax, flight: FlightLog) -> None:
     tr = flight.track
     if flight.modes:
         labelled: set[str] = set()
@@ -304,7 +304,7 @@ def _draw_flight_map(ax, flight: Flight) -> None:
     _chart_axes(ax, pts.min(0) - 20.0, pts.max(0) + 20.0)
 
 
-def _draw_flight_heading(ax, flight: Flight) -> None:
+def _draw_flight_heading(ax, flight: FlightLog) -> None:
     if flight.heading_deg is not None:
         h, t, what = flight.heading_deg, flight.t, "autopilot heading"
     else:

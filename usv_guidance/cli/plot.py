@@ -28,7 +28,7 @@ from ..guidance.events import read_events
 from ..mavlink.tlog import read_tlog
 from ..planner.obstacles import Obstacles
 from ..scenario import load_scenario
-from .figures import Flight, plot_flight
+from .figures import FlightLog, plot_flight
 
 __all__ = ["register", "main", "load_flight", "track_from_tlog", "track_from_events",
            "modes_along"]
@@ -100,8 +100,8 @@ def _paths(log: Path, tlog: Path | None) -> tuple[Path | None, Path | None]:
     return log, tlog or (beside if beside.is_file() else None)
 
 
-def load_flight(events_path: Path | None, tlog_path: Path | None) -> Flight:
-    """The run as a :class:`Flight`; ConfigError (naming the file) when it is not a run log."""
+def load_flight(events_path: Path | None, tlog_path: Path | None) -> FlightLog:
+    """The run as a :class:`FlightLog`; ConfigError (naming the file) when it is not a run log."""
     records: list[dict[str, Any]] = []
     if events_path is not None:
         try:
@@ -130,7 +130,7 @@ def load_flight(events_path: Path | None, tlog_path: Path | None) -> Flight:
     goals = np.asarray(start.get("goals") or downloaded.get("goals") or np.zeros((0, 2)),
                        dtype=float).reshape(-1, 2)
     assist = start.get("type") == "assist_start"
-    return Flight(
+    return FlightLog(
         name=str(start.get("mission") or _stem(events_path or tlog_path)),  # type: ignore[arg-type]
         track=track, t=t, heading_deg=heading, track_source=source,
         obstacles=_obstacles_of(start.get("obstacle_shapes")),
