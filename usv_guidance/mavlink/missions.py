@@ -19,13 +19,24 @@ from typing import Protocol
 from ..errors import CommandRejected
 from .codec import mavlink
 
-__all__ = ["MissionItem", "MessageExchange", "download_items", "upload_items",
+__all__ = ["MissionItem", "GLOBAL_FRAMES", "MessageExchange", "download_items", "upload_items",
            "mission_result_name"]
+
+
+# MISSION_ITEM (float degrees) carries lat/lon this way in these frames; local frames pass through
+GLOBAL_FRAMES = frozenset({
+    mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_INT,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
 
 
 @dataclass(frozen=True)
 class MissionItem:
-    """One mission-protocol item, as MISSION_ITEM_INT carries it (x, y in degE7 for globals)."""
+    """One mission-protocol item, as MISSION_ITEM_INT carries it (x, y in degE7 for globals).
+
+    The one item type of both ends of the protocol: the service's downloads and uploads, and the
+    mock autopilot's store (sim/mission.py).
+    """
 
     seq: int
     frame: int
@@ -35,6 +46,8 @@ class MissionItem:
     y: int
     z: float
     mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION
+    current: int = 0
+    autocontinue: int = 1
 
     @property
     def lat(self) -> float:
@@ -43,6 +56,29 @@ class MissionItem:
     @property
     def lon(self) -> float:
         return self.y / 1e7
+
+    @classmethod
+    def from_msg(cls, msg: mavlink.MAVLink_message) -> MissionItem:
+        """From MISSION_ITEM_INT, or MISSION_ITEM (float degrees in global frames, rounded)."""
+        x, y = msg.x, msg.y
+        if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
+            x, y = round(x * 1e7), round(y * 1e7)
+        params = (float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4))
+        return cls(int(msg.seq), int(msg.frame), int(msg.command), params, int(x), int(y),
+                   float(msg.z), int(getattr(msg, "mission_type", 0)), int(msg.current),
+                   int(msg.autocontinue))
+
+    def to_msg(self, target: tuple[int, int], as_int: bool = True) -> mavlink.MAVLink_message:
+        """As MISSION_ITEM_INT for ``target`` (sysid, compid), or as MISSION_ITEM."""
+        x: float = self.x
+        y: float = self.y
+        cls = mavlink.MAVLink_mission_item_int_message
+        if not as_int:
+            cls = mavlink.MAVLink_mission_item_message
+            if self.frame in GLOBAL_FRAMES:
+                x, y = self.x / 1e7, self.y / 1e7
+        return cls(target[0], target[1], self.seq, self.frame, self.command, self.current,
+                   self.autocontinue, *self.params, x, y, self.z, self.mission_type)
 
 
 class MessageExchange(Protocol):
@@ -115,7 +151,7 @@ async def _fetch(
             continue
         if msg.get_type() == "MISSION_ACK":
             raise CommandRejected(name, mission_result_name(msg.type), f"at item {seq}")
-        return _item(msg, mission_type)
+        return MissionItem.from_msg(msg)
     raise CommandRejected(name, "TIMEOUT", f"no item {seq}")
 
 
@@ -163,13 +199,3 @@ def mission_result_name(code: int) -> str:
     """The MAV_MISSION_RESULT name of ``code`` (e.g. MAV_MISSION_DENIED), or the number."""
     entry = mavlink.enums["MAV_MISSION_RESULT"].get(code)
     return entry.name if entry is not None else str(code)
-
-
-def _item(msg: mavlink.MAVLink_message, mission_type: int) -> MissionItem:
-    if msg.get_type() == "MISSION_ITEM":  # float lat/lon degrees
-        x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
-    else:
-        x, y = int(msg.x), int(msg.y)
-    params = (float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4))
-    return MissionItem(int(msg.seq), int(msg.frame), int(msg.command), params, x, y,
-                       float(msg.z), mission_type)

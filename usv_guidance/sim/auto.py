@@ -260,7 +260,7 @@ class AutoMode:
         if item.command == NAV_RTL:
             self._completed(item)
             return
-        hold_s = max(item.param1, 0.0) if item.command in (NAV_WAYPOINT, NAV_LOITER_TIME) else 0
+        hold_s = max(item.params[0], 0.0) if item.command in (NAV_WAYPOINT, NAV_LOITER_TIME) else 0
         if not self._announced:
             self._announced = True
             text = f"Reached waypoint #{item.seq}"
@@ -321,7 +321,7 @@ class AutoMode:
     def _fast(self, item: MissionItem, items: list[MissionItem]) -> bool:
         """ModeAuto::do_nav_wp(): pass through when the next navigation command has a location
         of its own (an empty one, as RTL's, is sanitised to this waypoint: a stop)."""
-        if item.command != NAV_WAYPOINT or item.param1 > 0:
+        if item.command != NAV_WAYPOINT or item.params[0] > 0:
             return False
         nxt = next((it for it in items[item.seq + 1:] if is_nav(it)), None)
         return nxt is not None and (nxt.x, nxt.y) != (0, 0) and (nxt.x, nxt.y) != (item.x, item.y)
@@ -333,9 +333,9 @@ class AutoMode:
         if item.command == DO_CHANGE_SPEED:
             # in a loiter (AUTO's entry, a loiter item) ModeAuto hands the speed to mode_loiter,
             # which refuses it: no text, and the waypoint after it keeps its speed
-            if item.param2 > 0 and self.sub != "loiter" and ap.set_desired_speed(
-                    item.param2, force=True):
-                ap.send_text(_INFO, f"speed: {item.param2:.1f} m/s")
+            if item.params[1] > 0 and self.sub != "loiter" and ap.set_desired_speed(
+                    item.params[1], force=True):
+                ap.send_text(_INFO, f"speed: {item.params[1]:.1f} m/s")
         elif item.command == DO_SET_HOME:
             ap.set_home_from_item(item)
 

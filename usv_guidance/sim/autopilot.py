@@ -392,9 +392,9 @@ class Autopilot(GcsMixin, CommandsMixin, GuidedMixin, ModeMixin, FailsafeMixin, 
         return self._latlon_ne(it.x, it.y)
 
     def _home_item(self) -> MissionItem:
-        return MissionItem(0, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0,
-                           0.0, 0.0, round(self.home.lat * 1e7), round(self.home.lon * 1e7),
-                           self.home.alt, MISSION)
+        return MissionItem(0, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_WAYPOINT, (0.0, 0.0, 0.0, 0.0),
+                           round(self.home.lat * 1e7), round(self.home.lon * 1e7),
+                           self.home.alt, MISSION, current=0, autocontinue=1)
 
 
 # Inbound message type -> handler (the mixins' methods, called with the Autopilot)

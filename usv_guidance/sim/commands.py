@@ -98,7 +98,7 @@ class CommandsMixin:
 
     def set_home_from_item(self, item: MissionItem) -> None:
         """A mission's DO_SET_HOME (p1 = 1: here)."""
-        self._set_home(item.param1 == 1, item.x / 1e7, item.y / 1e7)
+        self._set_home(item.params[0] == 1, item.x / 1e7, item.y / 1e7)
 
     def _set_home(self, here: bool, lat: float, lon: float) -> bool:
         """DO_SET_HOME: p1 = 1 or 0/0 = the current position; home moves, the EKF origin not."""

@@ -23,6 +23,8 @@ from dataclasses import dataclass, replace
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from ..mavlink.missions import GLOBAL_FRAMES, MissionItem
+
 __all__ = ["MissionItem", "MissionStore", "FenceShapes", "MISSION", "FENCE", "RALLY",
            "GLOBAL_FRAMES"]
 
@@ -41,55 +43,9 @@ _CIRC_INC = mav.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
 _CIRC_EXC = mav.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
 _FENCE_CMDS = {mav.MAV_CMD_NAV_FENCE_RETURN_POINT, _POLY_INC, _POLY_EXC, _CIRC_INC, _CIRC_EXC}
 _RALLY_CMDS = {mav.MAV_CMD_NAV_RALLY_POINT}
-# The frames that carry latitude/longitude (x, y degE7 in MISSION_ITEM_INT)
-GLOBAL_FRAMES = frozenset({
-    mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_INT,
-    mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-    mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
 _MAX_ITEMS = 700
 _RESEND_US = 1_000_000
 _UPLOAD_TIMEOUT_US = 8_000_000
-
-
-@dataclass(frozen=True)
-class MissionItem:
-    """One stored item in MISSION_ITEM_INT form (x, y degE7 for global frames)."""
-
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-    mission_type: int
-
-    @classmethod
-    def from_msg(cls, msg: mav.MAVLink_message) -> MissionItem:
-        """From MISSION_ITEM_INT, or MISSION_ITEM (float degrees, converted)."""
-        x, y = msg.x, msg.y
-        if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
-            x, y = round(x * 1e7), round(y * 1e7)
-        return cls(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1,
-                   msg.param2, msg.param3, msg.param4, int(x), int(y), float(msg.z),
-                   msg.mission_type)
-
-    def to_msg(self, target: tuple[int, int], as_int: bool = True) -> mav.MAVLink_message:
-        x: float = self.x
-        y: float = self.y
-        cls = mav.MAVLink_mission_item_int_message
-        if not as_int:
-            cls = mav.MAVLink_mission_item_message
-            if self.frame in GLOBAL_FRAMES:
-                x, y = self.x / 1e7, self.y / 1e7
-        return cls(target[0], target[1], self.seq, self.frame, self.command, self.current,
-                   self.autocontinue, self.param1, self.param2, self.param3, self.param4, x, y,
-                   self.z, self.mission_type)
 
 
 @dataclass(frozen=True)
@@ -246,15 +202,15 @@ def parse_fence(items: list[MissionItem]) -> FenceShapes | None:
     while i < len(items):
         it = items[i]
         if it.command in (_CIRC_INC, _CIRC_EXC):
-            if it.param1 <= 0:
+            if it.params[0] <= 0:
                 return None
-            shapes[it.command].append((it.x / 1e7, it.y / 1e7, float(it.param1)))
+            shapes[it.command].append((it.x / 1e7, it.y / 1e7, float(it.params[0])))
             i += 1
         elif it.command in (_POLY_INC, _POLY_EXC):
-            n = int(it.param1)
+            n = int(it.params[0])
             group = items[i:i + n]
             if n < 3 or len(group) < n or any(
-                g.command != it.command or int(g.param1) != n for g in group
+                g.command != it.command or int(g.params[0]) != n for g in group
             ):
                 return None
             shapes[it.command].append(tuple((g.x / 1e7, g.y / 1e7) for g in group))
