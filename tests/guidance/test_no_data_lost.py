@@ -148,7 +148,7 @@ def _tlog_tail(path: Path) -> int:
 
 
 def _mission_in_flight(tmp_path: Path, log_dir: Path) -> tuple[subprocess.Popen, subprocess.Popen]:
-    from usv_guidance.testing.soak import SHORT
+    from usv_guidance.testing.fault_flight import SHORT
 
     mission = tmp_path / "short.yaml"
     mission.write_text(json.dumps(SHORT))  # JSON is YAML

@@ -15,7 +15,7 @@ import pytest
 
 from usv_guidance.mavlink.codec import MavlinkCodec, mavlink, signing_timestamp
 from usv_guidance.mavlink.faults import FaultModel, FaultSpec
-from usv_guidance.testing.soak import DETOUR_SERVICE, SHORT, Flight, Rig, fly
+from usv_guidance.testing.fault_flight import DETOUR_SERVICE, SHORT, Flight, Rig, fly
 
 pytestmark = pytest.mark.slow
 

@@ -1,9 +1,9 @@
 """Link faults between the service and the mock SITL: the mission still completes with zero
 collisions in the sim's truth, or the service stops safely (HOLD) and resumes.
 
-Each test flies :data:`usv_guidance.testing.soak.DETOUR` (two obstacles on and beside the line) with
-the mock at 20x real time and a fault relay on both directions of the UDP link, with the fault
-times in sim seconds. The figures of these flights are in docs/reliability.md.
+Each test flies :data:`usv_guidance.testing.fault_flight.DETOUR` (two obstacles on and beside
+the line) with the mock at 20x real time and a fault relay on both directions of the UDP link,
+with the fault times in sim seconds. The figures of these flights are in docs/reliability.md.
 
 One setting differs from the defaults, for the reason the report gives: the obstacle margins
 are wider (with the defaults the boat can hit these obstacles even on a perfect link).
@@ -17,7 +17,7 @@ import time
 import pytest
 
 from usv_guidance.mavlink.faults import FaultSpec
-from usv_guidance.testing.soak import DETOUR_SERVICE, SHORT, Flight, fly
+from usv_guidance.testing.fault_flight import DETOUR_SERVICE, SHORT, Flight, fly
 
 pytestmark = pytest.mark.slow  # 5-25 s of wall time each
 
