@@ -26,7 +26,7 @@ import pytest
 from usv_guidance.cli import build_parser
 from usv_guidance.config import _SECTIONS, _section_types, load_config
 from usv_guidance.errors import ConfigError
-from usv_guidance.mavlink.connection import free_udp_port
+from usv_guidance.mavlink.endpoint import free_udp_port
 from usv_guidance.scenario import load_scenario
 from usv_guidance.schema import load_yaml
 

@@ -11,7 +11,7 @@ import pytest
 from usv_guidance.api.assist_flight import MISSIONS, upload_to_core
 from usv_guidance.cli import main
 from usv_guidance.guidance.events import read_events
-from usv_guidance.mavlink.connection import free_udp_port
+from usv_guidance.mavlink.endpoint import free_udp_port
 from usv_guidance.sim.config import SimConfig
 from usv_guidance.sim.server import MockSitl
 

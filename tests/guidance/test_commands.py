@@ -12,7 +12,7 @@ import pytest
 
 from usv_guidance.cli import main
 from usv_guidance.guidance.events import read_events
-from usv_guidance.mavlink.connection import free_udp_port
+from usv_guidance.mavlink.endpoint import free_udp_port
 
 from .conftest import SCENARIOS, wait_for_record
 

@@ -21,7 +21,7 @@ from usv_guidance.guidance.contacts import ContactTable, contact_from_ais
 from usv_guidance.guidance.traffic import Traffic, announce
 from usv_guidance.guidance.vehicle import WallClock
 from usv_guidance.mavlink.codec import mavlink
-from usv_guidance.mavlink.connection import parse_endpoint
+from usv_guidance.mavlink.endpoint import parse_endpoint
 from usv_guidance.planner.apf import PlannerConfig, make_planner
 from usv_guidance.planner.colregs import ColregsConfig
 from usv_guidance.planner.fence import Fence

@@ -204,7 +204,7 @@ def test_run_flies_the_autopilots_mission_on_guided_and_keeps_running(tmp_path):
     its end the boat is held and the service waits for the next GUIDED until it is stopped."""
     import asyncio
 
-    from usv_guidance.mavlink.connection import free_udp_port
+    from usv_guidance.mavlink.endpoint import free_udp_port
     from usv_guidance.scenario import parse_scenario
 
     waypoints = [(40.0, 0.0), (40.0, 30.0)]
@@ -238,7 +238,7 @@ def test_run_flies_the_autopilots_mission_on_guided_and_keeps_running(tmp_path):
 def test_mission_and_fence_uploaded_by_a_gcs_are_flown_around_the_exclusion_zone(tmp_path):
     import asyncio
 
-    from usv_guidance.mavlink.connection import free_udp_port
+    from usv_guidance.mavlink.endpoint import free_udp_port
     from usv_guidance.planner.obstacles import Obstacles
     from usv_guidance.scenario import parse_scenario
 

@@ -9,7 +9,7 @@ import asyncio
 import pytest
 
 from usv_guidance.api import replay_session
-from usv_guidance.mavlink.connection import free_udp_port
+from usv_guidance.mavlink.endpoint import free_udp_port
 from usv_guidance.mavlink.faults import FaultModel, FaultProxy, FaultSpec
 
 from .conftest import E2E_TIMEOUT_S, make_session

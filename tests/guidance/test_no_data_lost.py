@@ -22,7 +22,7 @@ import pytest
 from pymavlink import mavutil
 
 from usv_guidance.guidance.events import EventLog, new_run_paths, read_events
-from usv_guidance.mavlink.connection import free_udp_port
+from usv_guidance.mavlink.endpoint import free_udp_port
 from usv_guidance.mavlink.tlog import TlogWriter, read_tlog
 
 from .conftest import wait_for_record

@@ -19,7 +19,7 @@ from usv_guidance.guidance.setpoint import (
     safe_carrot,
 )
 from usv_guidance.guidance.vehicle import WallClock
-from usv_guidance.mavlink.connection import parse_endpoint
+from usv_guidance.mavlink.endpoint import parse_endpoint
 from usv_guidance.planner.apf import PlannerConfig
 from usv_guidance.planner.fence import Fence
 from usv_guidance.planner.obstacles import Obstacles

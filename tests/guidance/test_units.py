@@ -265,7 +265,7 @@ def test_a_mission_file_is_moved_into_the_autopilots_frame() -> None:
 def test_backend_states_is_an_async_generator_of_the_latest_state() -> None:
     from usv_guidance.guidance.backends.codec import CodecBackend
     from usv_guidance.guidance.vehicle import WallClock
-    from usv_guidance.mavlink.connection import parse_endpoint
+    from usv_guidance.mavlink.endpoint import parse_endpoint
 
     async def go() -> list:
         be = CodecBackend(parse_endpoint("udpin:127.0.0.1:0"), clock=WallClock())

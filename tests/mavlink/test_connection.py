@@ -9,7 +9,8 @@ import struct
 import pytest
 
 from usv_guidance.errors import ConfigError, LinkError
-from usv_guidance.mavlink.connection import Endpoint, open_transport, parse_endpoint
+from usv_guidance.mavlink.connection import open_transport
+from usv_guidance.mavlink.endpoint import Endpoint, parse_endpoint
 
 
 @pytest.mark.parametrize(

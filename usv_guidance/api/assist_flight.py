@@ -31,7 +31,8 @@ from ..config import Config
 from ..errors import CommandRejected
 from ..geo import ned_to_latlon
 from ..mavlink.codec import MavlinkCodec, mavlink
-from ..mavlink.connection import Transport, free_udp_port, parse_endpoint
+from ..mavlink.connection import Transport
+from ..mavlink.endpoint import free_udp_port, parse_endpoint
 from ..mavlink.missions import upload_items
 from ..scenario import DEFAULT_ORIGIN, Scenario, parse_scenario
 from ..sim.server import MockSitl

@@ -27,7 +27,8 @@ from ..guidance.events import Event, EventLog, RunPaths, new_run_paths
 from ..guidance.service import GuidanceService, RunReport
 from ..guidance.vehicle import AutopilotClock, Clock, WallClock
 from ..mavlink.codec import load_signing_key
-from ..mavlink.connection import Endpoint, Transport, parse_endpoint
+from ..mavlink.connection import Transport
+from ..mavlink.endpoint import Endpoint, parse_endpoint
 from ..mavlink.tlog import TlogWriter
 from ..planner.apf import PLANNERS
 from ..scenario import Scenario, load_mission, mission_from_scenario

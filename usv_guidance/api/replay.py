@@ -32,7 +32,7 @@ from ..config import Config
 from ..errors import ConfigError
 from ..guidance.events import RunPaths, read_events
 from ..guidance.service import GuidanceService, RunReport
-from ..mavlink.connection import free_udp_port, parse_endpoint
+from ..mavlink.endpoint import free_udp_port, parse_endpoint
 from ..planner.metrics import path_length, smoothness
 from ..planner.traffic import closest_approach
 from ..scenario import Scenario

@@ -26,7 +26,8 @@ from pathlib import Path
 
 from ..errors import ConfigError, LinkError
 from ..mavlink.codec import MavlinkCodec
-from ..mavlink.connection import Endpoint, Transport, open_transport, parse_endpoint
+from ..mavlink.connection import Transport, open_transport
+from ..mavlink.endpoint import Endpoint, parse_endpoint
 from ..mavlink.faults import FaultSpec, FaultyLink, models_for
 from ..planner.traffic import Vessel
 from ..scenario import DEFAULT_ORIGIN, Scenario, load_scenario

@@ -45,7 +45,7 @@ from ..guidance.backends.codec import CodecBackend
 from ..guidance.service import GuidanceService, RunReport
 from ..guidance.vehicle import AutopilotClock, Clock
 from ..mavlink.codec import MavlinkCodec, mavlink
-from ..mavlink.connection import Endpoint
+from ..mavlink.endpoint import Endpoint
 from ..scenario import Scenario
 from ..sim.autopilot import Autopilot
 from ..sim.server import build_autopilot

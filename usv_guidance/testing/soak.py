@@ -32,7 +32,8 @@ from ..config import load_config
 from ..geo import ned_to_latlon
 from ..guidance.service import GuidanceService, RunReport
 from ..mavlink.codec import MavlinkCodec, mavlink
-from ..mavlink.connection import Transport, free_udp_port, open_transport
+from ..mavlink.connection import Transport, open_transport
+from ..mavlink.endpoint import free_udp_port
 from ..mavlink.faults import FaultModel, FaultProxy, FaultSpec
 from ..planner.obstacles import Obstacles
 from ..scenario import DEFAULT_ORIGIN, Scenario

@@ -22,7 +22,8 @@ from collections.abc import Callable
 from ...errors import CommandRejected, LinkError
 from ...geo import ned_to_latlon
 from ...mavlink.codec import MavlinkCodec, SourceFilter, addressed_to, mavlink
-from ...mavlink.connection import Endpoint, Transport, open_transport
+from ...mavlink.connection import Transport, open_transport
+from ...mavlink.endpoint import Endpoint
 from ...mavlink.missions import MissionItem, download_items
 from ...mavlink.tlog import TlogWriter
 from ..vehicle import AutopilotClock, Clock, VehicleState, VehicleTracker

@@ -26,7 +26,7 @@ from typing import Any
 from ...errors import CommandRejected, ConfigError, LinkError
 from ...geo import ned_to_latlon
 from ...mavlink.codec import mavlink
-from ...mavlink.connection import Endpoint
+from ...mavlink.endpoint import Endpoint
 from ...mavlink.missions import MissionItem
 from ..vehicle import AutopilotClock, Clock, VehicleState, VehicleTracker
 from .base import LinkOptions, Setpoint, VehicleBackend
