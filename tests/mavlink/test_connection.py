@@ -166,6 +166,67 @@ def test_serial_over_a_pseudo_terminal() -> None:
     run(go())
 
 
+def test_serial_hang_up_is_noticed_once_and_the_device_reopened(tmp_path) -> None:
+    """The far end of the tty hangs up (a pty's master closes: reads give end of file forever,
+    and the fd stays readable), then the device comes back under the same name (a USB adapter
+    re-enumerated; here a symlink, as /dev/serial/by-id/ is): the transport stops reading the
+    dead fd instead of spinning on it, keeps recv() waiting, and reopens the path."""
+    from usv_guidance.mavlink.connection import _SerialTransport
+
+    async def go() -> None:
+        master, slave = os.openpty()
+        dev = tmp_path / "ttyUSB-by-id"
+        dev.symlink_to(os.ttyname(slave))
+        t = await open_transport(f"{dev},57600")
+        assert isinstance(t, _SerialTransport)
+        t.backoff_first_s = t.backoff_max_s = 0.05
+        pending = asyncio.ensure_future(t.recv())
+        os.write(master, b"one")
+        assert await asyncio.wait_for(pending, 2) == b"one"
+        pending = asyncio.ensure_future(t.recv())
+        os.close(master)
+        os.close(slave)
+        dev.unlink()
+        await asyncio.sleep(0.4)  # unplugged: nothing at the path; recv() keeps waiting
+        assert t.hangups == 1 and t.peers == [] and not pending.done()
+        assert 2 <= t.reopen_attempts <= 20  # back-off, not a busy loop
+        t.send(b"lost")  # nowhere to go: dropped and counted, never raised
+        assert t.dropped_sends == 1
+        master2, slave2 = os.openpty()  # plugged in again
+        dev.symlink_to(os.ttyname(slave2))
+        for _ in range(100):
+            if t.reconnects:
+                break
+            await asyncio.sleep(0.02)
+        assert t.reconnects == 1 and t.peers == [str(dev)]
+        os.write(master2, b"two")
+        assert await asyncio.wait_for(pending, 2) == b"two"
+        t.send(b"out")
+        await asyncio.sleep(0.05)
+        assert os.read(master2, 100) == b"out"
+        t.close()
+        os.close(master2)
+        os.close(slave2)
+
+    run(go())
+
+
+def test_serial_closed_while_reopening_ends_recv() -> None:
+    async def go() -> None:
+        master, slave = os.openpty()
+        t = await open_transport(os.ttyname(slave))
+        pending = asyncio.ensure_future(t.recv())
+        os.close(master)
+        await asyncio.sleep(0.05)
+        assert t.hangups == 1
+        t.close()
+        with pytest.raises(LinkError, match="closed"):
+            await asyncio.wait_for(pending, 1)
+        os.close(slave)
+
+    run(go())
+
+
 def test_tlog_is_read_back_packet_by_packet(tmp_path) -> None:
     from usv_guidance.mavlink.codec import MavlinkCodec
 

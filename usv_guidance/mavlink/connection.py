@@ -16,7 +16,9 @@ Transports (``await open_transport(endpoint)``) all have the same small surface:
 * ``t.endpoint``, ``t.peers`` (addresses heard from / connected), ``t.local_address``.
 
 Serial uses termios on a raw, non-blocking file descriptor watched by ``loop.add_reader`` (no
-pyserial), so it works on Linux and macOS ttys and pseudo-terminals.
+pyserial), so it works on Linux and macOS ttys and pseudo-terminals. A serial link that hangs
+up (end of file, a read error) is reopened with the TCP client's back-off, as a re-enumerated
+USB adapter needs; ``recv`` waits meanwhile.
 """
 
 from __future__ import annotations
@@ -78,6 +80,9 @@ class _QueueTransport:
 
     max_queue = 4096  # chunks buffered before the oldest is dropped (receiver too slow)
     max_buffer = 64 * 1024  # bytes a stream socket may hold unsent before sends are dropped
+    # reconnect back-off of the links that reconnect (TCP client, serial): capped, jittered
+    backoff_first_s = 0.2
+    backoff_max_s = 5.0
 
     def __init__(self, endpoint: Endpoint) -> None:
         self.endpoint = endpoint
@@ -113,6 +118,14 @@ class _QueueTransport:
         self._closed = True
         self._push(_CLOSED)
         return True
+
+    async def _sleep_or_close(self, seconds: float) -> None:
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(self._ready.wait(), seconds)
+
+    def _next_backoff(self, delay: float) -> tuple[float, float]:
+        """(seconds to wait now, the next delay): jittered, doubling up to backoff_max_s."""
+        return delay * random.uniform(0.5, 1.5), min(delay * 2, self.backoff_max_s)
 
     async def __aenter__(self) -> _QueueTransport:
         return self
@@ -205,9 +218,6 @@ async def _open_udp(ep: Endpoint) -> Transport:
 class _TcpClient(_QueueTransport):
     """A TCP client that reconnects (capped, jittered exponential back-off) inside recv()."""
 
-    backoff_first_s = 0.2
-    backoff_max_s = 5.0
-
     def __init__(self, endpoint: Endpoint) -> None:
         super().__init__(endpoint)
         self._reader: asyncio.StreamReader | None = None
@@ -242,8 +252,8 @@ class _TcpClient(_QueueTransport):
                 self.reconnects += 1
                 delay = self.backoff_first_s
             except OSError:
-                await self._sleep_or_close(delay * random.uniform(0.5, 1.5))
-                delay = min(delay * 2, self.backoff_max_s)
+                wait, delay = self._next_backoff(delay)
+                await self._sleep_or_close(wait)
         raise LinkError(f"{self.endpoint}: closed")
 
     async def _read_or_close(self) -> bytes:
@@ -262,10 +272,6 @@ class _TcpClient(_QueueTransport):
             return read.result()
         except OSError:
             return b""
-
-    async def _sleep_or_close(self, seconds: float) -> None:
-        with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(self._ready.wait(), seconds)
 
     def _drop_connection(self) -> None:
         if self._writer is not None:
@@ -354,28 +360,76 @@ async def _open_tcpin(ep: Endpoint) -> Transport:
 
 # ---------------------------------------------------------------------- serial
 class _SerialTransport(_QueueTransport):
-    """A raw tty: non-blocking fd, reads via loop.add_reader, unsent bytes via add_writer."""
+    """A raw tty: non-blocking fd, reads via loop.add_reader, unsent bytes via add_writer.
+
+    A hang-up (end of file: the other end of a pseudo-terminal closed; or a read error: a USB
+    adapter unplugged) closes the fd, so a dead tty that reads as always-ready cannot spin the
+    loop, and the device path is reopened with the TCP client's back-off until it is there
+    again (a re-enumerated adapter; name it by /dev/serial/by-id/... so it keeps its name).
+    """
 
     def __init__(self, endpoint: Endpoint, fd: int) -> None:
         super().__init__(endpoint)
-        self._fd = fd
+        self._fd: int | None = fd
         self._out = bytearray()
         self._loop = asyncio.get_running_loop()
         self._loop.add_reader(fd, self._readable)
+        self._reopening: asyncio.Task[None] | None = None
+        self.hangups = 0
+        self.reconnects = 0
+        self.reopen_attempts = 0
 
     def _readable(self) -> None:
+        assert self._fd is not None
         try:
             data = os.read(self._fd, 4096)
         except BlockingIOError:
             return
         except OSError as exc:
-            log.warning("%s: read failed: %s", self.endpoint, exc)
-            self.close()
+            self._hang_up(f"read failed: {exc.strerror or exc}")
             return
         if data:
             self._push(data)
+        else:
+            self._hang_up("end of file (the other end hung up)")
+
+    def _hang_up(self, why: str) -> None:
+        self.hangups += 1
+        log.warning("%s: %s; reopening it with back-off", self.endpoint, why)
+        self._drop_fd()
+        self._reopening = self._loop.create_task(self._reopen())
+
+    def _drop_fd(self) -> None:
+        if self._fd is None:
+            return
+        self._loop.remove_reader(self._fd)
+        self._loop.remove_writer(self._fd)
+        with contextlib.suppress(OSError):
+            os.close(self._fd)
+        self._fd = None
+        self._out.clear()
+
+    async def _reopen(self) -> None:
+        delay = self.backoff_first_s
+        while not self._closed:
+            wait, delay = self._next_backoff(delay)
+            await self._sleep_or_close(wait)
+            if self._closed:
+                return
+            self.reopen_attempts += 1
+            try:
+                fd = _open_tty(self.endpoint)
+            except (OSError, LinkError):
+                continue
+            self._fd = fd
+            self._loop.add_reader(fd, self._readable)
+            self.reconnects += 1
+            log.warning("%s: reopened", self.endpoint)
+            return
 
     def _writable(self) -> None:
+        if self._fd is None:
+            return
         try:
             n = os.write(self._fd, self._out)
         except BlockingIOError:
@@ -390,14 +444,14 @@ class _SerialTransport(_QueueTransport):
 
     @property
     def peers(self) -> list[object]:
-        return [self.endpoint.device]
+        return [self.endpoint.device] if self._fd is not None else []
 
     @property
     def local_address(self) -> tuple[str, int] | None:
         return None
 
     def send(self, data: bytes) -> None:
-        if self._closed:
+        if self._closed or self._fd is None:
             self.dropped_sends += 1
             return
         if len(self._out) + len(data) > self.max_buffer:
@@ -407,17 +461,18 @@ class _SerialTransport(_QueueTransport):
         self._out += data
         if not had_backlog:
             self._writable()
-            if self._out:
+            if self._out and self._fd is not None:
                 self._loop.add_writer(self._fd, self._writable)
 
     def close(self) -> None:
         if self._mark_closed():
-            self._loop.remove_reader(self._fd)
-            self._loop.remove_writer(self._fd)
-            os.close(self._fd)
+            self._drop_fd()
+            if self._reopening is not None:
+                self._reopening.cancel()
 
 
-async def _open_serial(ep: Endpoint) -> Transport:
+def _open_tty(ep: Endpoint) -> int:
+    """The device opened raw, non-blocking, at ``ep.baud``; LinkError if it is not a tty."""
     import termios  # POSIX only; imported here so parse_endpoint works everywhere
     import tty
 
@@ -436,7 +491,11 @@ async def _open_serial(ep: Endpoint) -> Transport:
     except BaseException:
         os.close(fd)
         raise
-    return _SerialTransport(ep, fd)
+    return fd
+
+
+async def _open_serial(ep: Endpoint) -> Transport:
+    return _SerialTransport(ep, _open_tty(ep))
 
 
 # ---------------------------------------------------------------------- tlog (read back)
