@@ -29,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Fly M.yaml (scenario format: goal/goals, obstacles) with the guidance "
         "service and exit: 0 reached, 1 not (failed, or stopped by a signal), 2 bad input.",
     )
-    s.add_argument("mission", type=Path, metavar="M.yaml", help="mission file")
+    s.add_argument("mission", type=Path, metavar="M.yaml",
+                   help="mission file: scenario format .yaml, QGroundControl .plan or .waypoints")
     add_common_arguments(s)
     s.add_argument("--arm", action="store_true", help="arm the autopilot first")
     s.add_argument("--set-guided", action="store_true", help="switch the autopilot to GUIDED")

@@ -29,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     add_common_arguments(p)
     p.add_argument("--mission", type=Path, default=None, metavar="M.yaml",
-                   help="mission file (scenario format); default: the autopilot's mission")
+                   help="mission file (scenario format .yaml, QGroundControl .plan or "
+                   ".waypoints); default: the autopilot's mission")
     p.add_argument("--assist", action="store_true",
                    help="AUTO-assist: leave the boat in AUTO on the autopilot's mission, steer "
                    "only where the track ahead is blocked, hand back to AUTO")

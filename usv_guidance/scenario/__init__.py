@@ -43,6 +43,8 @@ from ..planner.obstacles import Obstacles
 from ..planner.traffic import Vessel
 from ..schema import Convert, from_mapping, load_yaml, replace_nested, show, to_float
 from .charts import chart_land
+from .gcs_files import SUFFIXES as GCS_SUFFIXES
+from .gcs_files import load_gcs_mission
 from .mission import Mission
 from .vessels import parse_vessels
 
@@ -166,7 +168,10 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def load_mission(path: str | Path) -> Mission:
-    """A mission file (the scenario format) as the :class:`Mission` the service flies."""
+    """A mission file as the :class:`Mission` the service flies: the scenario format (YAML), or
+    a ground station's QGroundControl ``.plan`` or ``.waypoints`` (QGC WPL 110) file."""
+    if Path(path).suffix.lower() in GCS_SUFFIXES:
+        return load_gcs_mission(path)
     return mission_from_scenario(load_scenario(path))
 
 
