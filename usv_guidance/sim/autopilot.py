@@ -19,8 +19,8 @@ GCS_MAVLink_Rover.cpp): gcs.py (GCS_Common handlers), commands.py (COMMAND_LONG/
 guided.py (mode_guided.cpp), mode.py (mode changes, loiter, RTL), failsafe.py, arming.py,
 fence.py (AC_Fence destination check). Around them: mode_numbers.py (mode numbers), nav.py (the
 navigation controllers), auto.py (AUTO's mission runner), mission.py (mission/fence protocol),
-streams.py (per-link intervals), telemetry.py (message contents), params.py, dynamics.py (the
-boat), location.py, truth.py.
+streams.py (per-link intervals), routing.py (MAVLink_routing between links), telemetry.py
+(message contents), params.py, dynamics.py (the boat), location.py, truth.py.
 
 Behaviour follows ArduPilot Rover's MAVLink interface (its source files are named where each
 rule lives) and the motorboat model of ``sim/dynamics.py``.
@@ -62,6 +62,7 @@ from .mode import ModeMixin
 from .mode_numbers import MANUAL, MODE_NAMES, MODE_NUMBERS
 from .nav import Estimate, Navigator, NavLimits
 from .params import ParamTable
+from .routing import Router
 from .streams import LinkStreams
 from .truth import TruthRecorder
 
@@ -82,11 +83,17 @@ class Statustext:
     text: str
 
 
+_FORWARD_QUEUE = 256
+
+
 @dataclass
 class _Link:
     streams: LinkStreams
     out: deque = field(default_factory=deque)
     params_pending: deque = field(default_factory=deque)
+    # other peers' packets routed here, as they came; bounded as a UART's tx space is (routing
+    # skips a link without room), so a link nobody drains cannot grow without end
+    forwarded: deque = field(default_factory=lambda: deque(maxlen=_FORWARD_QUEUE))
 
 
 class Autopilot(GcsMixin, CommandsMixin, GuidedMixin, ModeMixin, FailsafeMixin, ArmingMixin):
@@ -137,6 +144,7 @@ class Autopilot(GcsMixin, CommandsMixin, GuidedMixin, ModeMixin, FailsafeMixin, 
         self.statustexts: list[Statustext] = []
         self.mission = MissionStore(self._home_item)
         self._links: dict[int, _Link] = {}
+        self.router = Router(self.sysid)
         self._speed_override: float | None = None
         self.loiter_point: tuple[float, float] | None = None
         self.auto = AutoMode(self.mission, self.nav, self)
@@ -188,10 +196,23 @@ class Autopilot(GcsMixin, CommandsMixin, GuidedMixin, ModeMixin, FailsafeMixin, 
         while q:
             yield q.popleft()
 
+    def forwarded(self, link_id: int) -> bytes:
+        """Take the packets routed to ``link_id`` from other links (sent as they came)."""
+        q = self._links[link_id].forwarded
+        data = b"".join(q)
+        q.clear()
+        return data
+
     def handle(self, msg: mav.MAVLink_message, link_id: int) -> None:
-        """Apply one decoded message from a peer on ``link_id``; replies are queued."""
+        """Apply one decoded message from a peer on ``link_id``; replies are queued, and the
+        message is routed to the other links as GCS_MAVLINK::packetReceived() does."""
         kind = msg.get_type()
-        if self.booting or not self._addressed_to_me(msg) or not self._accept_packet(msg):
+        if self.booting or not self._accept_packet(msg):
+            return
+        local, to = self.router.check_and_forward(link_id, msg, self.links)
+        for other in to:
+            self._links[other].forwarded.append(msg.get_msgbuf())
+        if not local or not self._addressed_to_me(msg):
             return
         handler = _HANDLERS.get(kind)
         if handler is not None:
@@ -278,6 +299,7 @@ class Autopilot(GcsMixin, CommandsMixin, GuidedMixin, ModeMixin, FailsafeMixin, 
         self._gcs_seen_us = None
         self._fs_bits = self._fs_triggered = 0
         self.ais = self._ais_sender()  # AP_AIS's vessel list is RAM
+        self.router.reset()  # and so is the routing table
         self._booting_until_us = self.t_us + int(boot_s * 1e6)
         self._boot_pending = True
         self._origin_announced = False

@@ -336,7 +336,7 @@ class MockSitl:
                     wall0, sim0 = time.monotonic(), ap.t_us
             ap.step()
             for link, codec, t in codecs:
-                data = codec.encode_all(ap.outgoing(link))
+                data = codec.encode_all(ap.outgoing(link)) + ap.forwarded(link)
                 if data:
                     t.send(data)
             for st in ap.statustexts[logged:]:
