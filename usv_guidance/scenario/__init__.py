@@ -28,7 +28,7 @@ is.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Annotated, Any
@@ -70,11 +70,11 @@ class Scenario(Mission):
     start: np.ndarray = field(kw_only=True)
     vessels: tuple[Vessel, ...] = field(default=(), kw_only=True)
 
-    def shifted(self, d: np.ndarray) -> Scenario:
-        moved = tuple(replace(v, position=v.position + d,
-                              route=None if v.route is None else v.route + d)
+    def moved(self, f: Callable[[np.ndarray], np.ndarray]) -> Scenario:
+        moved = tuple(replace(v, position=f(v.position),
+                              route=None if v.route is None else f(v.route))
                       for v in self.vessels)
-        return replace(super().shifted(d), start=self.start + d, vessels=moved)
+        return replace(super().moved(f), start=f(self.start), vessels=moved)
 
 
 # ---------------------------------------------------------------------- the file's keys

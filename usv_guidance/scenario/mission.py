@@ -15,14 +15,14 @@ ArduPilot's flat-earth model (:mod:`usv_guidance.geo`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, TypeVar
 
 import numpy as np
 
 from ..errors import VehicleProtocolError
-from ..geo import GeoOrigin, frame_offset, latlon_to_ned
+from ..geo import GeoOrigin, frame_offset, latlon_to_ned, reframe
 from ..mavlink.codec import mavlink
 from ..mavlink.missions import MissionItem
 from ..planner.fence import Fence
@@ -74,22 +74,33 @@ class Mission:
 
     def shifted(self: M, d: np.ndarray) -> M:
         """The same mission with every position moved by d (2,) metres."""
-        return replace(self, goals=self.goals + d, obstacles=self.obstacles.shifted(d))
+        d = np.asarray(d, dtype=float).reshape(2)
+        return self.moved(lambda p: p + d)
+
+    def moved(self: M, f: Callable[[np.ndarray], np.ndarray]) -> M:
+        """The same mission with every position p (..., 2) replaced by f(p) (radii kept)."""
+        return replace(self, goals=f(self.goals), obstacles=_moved(self.obstacles, f))
 
     def in_frame(self: M, ekf_origin: GeoOrigin | tuple[float, float]) -> M:
         """The same mission in the autopilot's local frame (relative to its EKF origin).
 
         A real SITL or boat has its EKF origin where it got its first fix, not at the file's
-        ``origin``: positions are moved by the offset between the two (through lat/lon,
-        ArduPilot's flat-earth model). Without a file origin nothing moves.
+        ``origin``: every position goes through lat/lon with ArduPilot's arithmetic
+        (:func:`usv_guidance.geo.reframe`), which is not a translation: east is scaled by the
+        mean latitude of the point and the origin. Without a file origin nothing moves.
         """
         if self.origin is None:
             return self
         to = ekf_origin if isinstance(ekf_origin, GeoOrigin) else GeoOrigin(*ekf_origin)
-        d = frame_offset(self.origin, to)
-        if not np.any(np.abs(d) > 1e-3):
+        if not np.any(np.abs(frame_offset(self.origin, to)) > 1e-3):
             return self
-        return replace(self.shifted(d), origin=to)
+        src = self.origin
+        return replace(self.moved(lambda p: reframe(p, src, to)), origin=to)
+
+
+def _moved(obs: Obstacles, f: Callable[[np.ndarray], np.ndarray]) -> Obstacles:
+    return Obstacles(f(obs.centers), obs.radii, tuple(f(p) for p in obs.polygons),
+                     obs.exact_within_m)
 
 
 # ---------------------------------------------------------------------- from the autopilot
