@@ -73,8 +73,9 @@ def longitude_scale(lat_deg: float | np.ndarray) -> np.ndarray:
 
 
 def _wrap_lon(lon: np.ndarray) -> np.ndarray:
-    # wrap_longitude / diff_longitude: into [-180, 180), leaving values already inside alone.
-    return np.where(np.abs(lon) > 180.0, (lon + 180.0) % 360.0 - 180.0, lon)
+    # wrap_longitude / diff_longitude: into (-180, 180], values inside untouched (n * 0.0);
+    # arithmetic, not np.where, so a scalar stays a numpy scalar.
+    return lon - 360.0 * np.ceil((lon - 180.0) / 360.0)
 
 
 def ned_to_latlon(n: float | np.ndarray, e: float | np.ndarray, lat0: float, lon0: float):
