@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from usv_guidance.bench import fidelity as f
+from usv_guidance.bench.fidelity_flights import _restamp
 from usv_guidance.scenario import DEFAULT_ORIGIN
 
 
@@ -35,7 +36,7 @@ def test_compare_judges_the_end_condition_on_each_track():
 def test_simstate_stamps_are_refitted_to_their_fixed_interval():
     stamps = np.array([0.0, 0.1, 0.1, 0.3, 0.4, 0.4, 0.6, 0.7])  # jittered, 0.1 s apart
     a = np.column_stack([stamps, np.zeros(8), np.zeros(8)])
-    assert np.diff(f._restamp(a)[:, 0]) == pytest.approx(np.full(7, 0.1), abs=0.01)
+    assert np.diff(_restamp(a)[:, 0]) == pytest.approx(np.full(7, 0.1), abs=0.01)
 
 
 def test_calibrated_mock_overshoots_a_speed_step_and_takes_a_goto_at_real_pace():
