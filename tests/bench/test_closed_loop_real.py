@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from usv_guidance.api.ardupilot import ENV_VAR
-from usv_guidance.bench import closed_loop, report
+from usv_guidance.bench import closed_loop
 from usv_guidance.bench.closed_loop import LoopResult
 from usv_guidance.config import load_config
 from usv_guidance.errors import LinkError
@@ -22,7 +22,7 @@ def _mock_row(**kw: object) -> dict:
 
 
 def _section(real: dict) -> str:
-    return "\n".join(report._real_section(real))
+    return "\n".join(closed_loop.real_section(real))
 
 
 def test_no_sitl_is_a_note_not_a_failure(monkeypatch, tmp_path):
@@ -61,7 +61,7 @@ def test_each_real_row_has_the_mock_beside_it_and_a_failure_is_shown(monkeypatch
     assert ("| `short` | yes / yes | 0 / 0 | 9.0 m / – | 40 s / 52 s | 61 m / 57 m | "
             "4.0 m / 3.0 m |  |") in text
     assert "| `other` | – / failed: tcp:127.0.0.1:6760: closed |" in text
-    assert report._real_section(None) == []  # results saved before: no table
+    assert closed_loop.real_section(None) == []  # results saved before: no table
 
 
 @pytest.mark.sitl

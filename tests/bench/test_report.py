@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 from usv_guidance.bench import report
+from usv_guidance.bench.sweep import option_verdicts
 
 
 def _summary(suite: str, planner: str, rate: float, ratio: float, collisions: int = 0) -> dict:
@@ -85,8 +86,8 @@ def test_option_verdicts_name_the_best_value_over_every_family() -> None:
 
     rows = [row("true", True, "circles", 1.0, 1.01), row("true", True, "all", 0.95, 1.04),
             row("false", False, "circles", 0.9, 1.0), row("false", False, "all", 0.97, 1.08)]
-    (line,) = report.option_verdicts(rows)
+    (line,) = option_verdicts(rows)
     assert "best `false` (97.0 %, 1.080)" in line and "the default `true` gives 95.0 %" in line
     rows[1]["success_rate"] = 0.97  # a tie on success: the shorter median path wins
-    (line,) = report.option_verdicts(rows)
+    (line,) = option_verdicts(rows)
     assert "best `true`" in line and line.endswith("the default, kept.")

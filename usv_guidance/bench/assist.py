@@ -21,6 +21,7 @@ from ..api.ardupilot import ArduPilotSitlError, find_start_boat
 from ..api.assist_flight import MISSIONS, AssistResult, extra_distance, fly_assist
 from ..config import Config
 from ..errors import UsvGuidanceError
+from .markdown import fmt, pct, table
 
 __all__ = ["bench_part", "row"]
 
@@ -94,3 +95,37 @@ def bench_part(config: Config, *, quick: bool = False,
         "rows": rows,
         "real": real,
     }
+
+
+# ---------------------------------------------------------------------- the report's section
+def _assist_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
+    out = []
+    for r in rows:
+        if "error" in r:
+            out.append([f"`{r['mission']}`", f"failed: {r['error']}", *[""] * 7])
+            continue
+        out.append([f"`{r['mission']}`", fmt(r["reached"]), str(r["hull_contacts"]),
+                    pct(r["guided_share"]), str(r["takeovers"]), str(r["handbacks"]),
+                    fmt(r["least_clearance_m"], 1, " m"),
+                    f"{fmt(r['distance_m'], 0, ' m')} / {fmt(r['baseline_m'], 0, ' m')}",
+                    pct(r["extra_distance"])])
+    return out
+
+
+def report_section(part: dict[str, Any]) -> list[str]:
+    a = part["data"]
+    header = ["mission", "reached", "hull contacts", "GUIDED share", "take-overs",
+              "hand-backs", "least hull clearance", "distance / plain AUTO", "extra distance"]
+    lines = ["## AUTO-assist", "", a["method"], ""]
+    lines += table(["mission", "waypoints", "obstacles", "track length", "DO_CHANGE_SPEED",
+                     "RTL at the end"],
+                    [[f"`{m['name']}`", str(m["waypoints"]), str(m["obstacles"]),
+                      fmt(m["length_m"], 0, " m"), fmt(m["speed"], 1, " m/s"), fmt(m["rtl"])]
+                     for m in a["missions"]])
+    lines += ["**On the mock**:", ""] + table(header, _assist_rows(a["rows"]))
+    real = a["real"]
+    if real.get("missing"):
+        return lines + [f"**On the real autopilot**: not measured: {real['missing']}.", ""]
+    lines += [f"**On the real autopilot** (ArduPilot Rover SITL, motorboat, speedup "
+              f"{real['speedup']:g}; truth from SIMSTATE):", ""]
+    return lines + table(header, _assist_rows(real["rows"]))

@@ -51,7 +51,9 @@ from ..planner.kinematic import run as run_offline
 from ..planner.metrics import collisions as count_collisions
 from ..planner.metrics import min_clearance
 from ..scenario import Scenario, load_scenario
+from .markdown import Plots, fmt, pct, plot_paths, table
 from .quality import path_metrics, scenario_config
+from .results import Goal
 
 __all__ = ["LoopResult", "fly", "fly_in_loop", "fly_real", "idle_realtime_factor", "resample",
            "max_deviation", "shipped_scenarios", "bench_part"]
@@ -440,3 +442,105 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
                             "runs": len(rtf), "idle": idle},
         "examples": examples,
     }
+
+
+# ---------------------------------------------------------------------- the report's section
+def report_goals(c: dict[str, Any] | None) -> list[Goal]:
+    names = ["service loop latency p99 <= 5 ms", "mock SITL >= 100x real time"]
+    if c is None or c.get("latency") is None or c["latency"].get("p99_ms") is None:
+        why = "not run" if c is None else c.get("missing", "not measured")
+        return [Goal(n, "", why, None, "") for n in names]
+    lat = c["latency"]["p99_ms"]
+    rtf = c["realtime_factor"]["median"]
+    return [
+        Goal(names[0], "<= 5 ms", f"{lat:.2f} ms (at 1x, {c['latency']['samples']} ticks)",
+             lat <= 5.0,
+             "" if lat <= 5.0 else f"{lat - 5.0:.2f} ms over"),
+        Goal(names[1], ">= 100x", f"{rtf:.0f}x", rtf >= 100.0,
+             "" if rtf >= 100.0 else f"{100.0 - rtf:.0f}x short"),
+    ]
+
+
+def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
+    c = part["data"]
+    lines = ["## 3. Closed loop", ""]
+    if c.get("missing"):
+        return lines + [f"Not measured: {c['missing']}", ""]
+    lines += [c.get("method", ""), ""]
+    lines += table(
+        ["scenario", "reached", "hull contacts", "sim path", "offline path", "difference",
+         "heading sum sim / offline", "final error sim", "max deviation from offline",
+         "sim time", "wall time"],
+        [[f"`{r['scenario']}`", fmt(r["reached"]), str(r["collisions"]),
+          fmt(r["path_length_m"], 0, " m"), fmt(r["offline_length_m"], 0, " m"),
+          pct(r["length_diff"]), f"{fmt(r['heading_sum_deg'], 0, '°')} / "
+          f"{fmt(r['offline_heading_sum_deg'], 0, '°')}", fmt(r["final_error_m"], 1, " m"),
+          fmt(r["max_deviation_m"], 1, " m"), fmt(r["sim_s"], 0, " s"), fmt(r["wall_s"], 1, " s")]
+         for r in c["cases"]])
+    lines += real_section(c.get("real"))
+    lat, rtf = c["latency"], c["realtime_factor"]
+    fast = lat["fast"]
+    lines += ["**Loop latency**, wall time in the service process, for every position that "
+              "made the service plan (it plans once per planner step of travel, not per "
+              "telemetry message) and send a new setpoint at once:", ""]
+    lines += table(
+        ["run", "planning ticks", "received -> computed p50 / p99", "received -> sent p50",
+         "p99", "max", "first tick", "p99 after the first"],
+        [[name, str(x["samples"]),
+          f"{fmt(x['plan']['p50_ms'], 3)} / {fmt(x['plan']['p99_ms'], 3)} ms",
+          fmt(x["p50_ms"], 3, " ms"), fmt(x["p99_ms"], 3, " ms"), fmt(x["max_ms"], 3, " ms"),
+          fmt(x.get("first_ms"), 3, " ms"), fmt(x.get("p99_after_first_ms"), 3, " ms")]
+         for name, x in ((f"`{lat['case']}` at 1x real time, {lat['wall_s']:.0f} s", lat),
+                         ("the flights above, speedup 0", fast))])
+    lines += ["The goal is judged on every tick of the real-time run, the first included; at "
+              "speedup 0 the mock floods the service with telemetry at its full rate (a stress "
+              "case), and those flights include the ticks that ran a swarm search.", "",
+              f"**Mock SITL real-time factor** (sim seconds per wall second, as fast as "
+              f"possible): median {rtf['median']:.0f}x, min {rtf['min']:.0f}x over the "
+              f"{rtf['runs']} flights above, serving the service; "
+              f"{fmt(rtf.get('idle'), 0, 'x')} alone with no client.", ""]
+    for name, ex in c.get("examples", {}).items():
+        lines += plots.add(f"loop_{name}.png", f"`{name}`: sim truth against the offline plan",
+                           lambda ax, ex=ex: plot_paths(ax, ex), size=(6.5, 6.5))
+    return lines
+
+
+def real_section(real: dict[str, Any] | None) -> list[str]:
+    """Every shipped scenario on ArduPilot's real SITL, the mock's row beside each
+    (mock / real)."""
+    if real is None:  # results saved before the real autopilot was benched
+        return []
+    lines = ["**On the real autopilot**: ArduPilot's Rover SITL (motorboat), flown as "
+             "`usv-guidance replay --autopilot real` flies it.", ""]
+    if real.get("missing"):
+        return lines + [f"Not measured: {real['missing']}.", ""]
+    lines[0] += (f" It boots at the case's start facing the first goal, at speedup "
+                 f"{real['speedup']:g}; the service connects at once, with no wait for the boot "
+                 "(it follows the autopilot's own readiness; connect timeout "
+                 f"{real['connect_timeout_s']:g} s, for the boot) and the truth is the "
+                 "simulator's own state (SIMSTATE on a link of its own), judged with the "
+                 "mock's hull radius and swept-hull rule. Each cell: mock / real.")
+    rows = []
+    for r in real["cases"]:
+        m = r.get("mock") or {}
+        note = r.get("note") or ""
+        if "error" in r:
+            rows.append([f"`{r['scenario']}`", f"{fmt(m.get('reached'))} / failed: {r['error']}",
+                         "", "", "", "", "", note])
+            continue
+        rows.append([f"`{r['scenario']}`", f"{fmt(m.get('reached'))} / {fmt(r['reached'])}",
+                     f"{m.get('collisions', '–')} / {r['collisions']}",
+                     f"{fmt(m.get('min_clearance_m'), 1, ' m')} / "
+                     f"{fmt(r.get('min_clearance_m'), 1, ' m')}",
+                     f"{fmt(m.get('sim_s'), 0, ' s')} / {fmt(r['sim_s'], 0, ' s')}",
+                     f"{fmt(m.get('path_length_m'), 0, ' m')} / {fmt(r['path_length_m'], 0, ' m')}",
+                     f"{fmt(m.get('final_error_m'), 1, ' m')} / {fmt(r['final_error_m'], 1, ' m')}",
+                     note])
+    lines += table(["scenario", "reached", "hull contacts", "min clearance", "sim time",
+                     "path length", "final error", "note"], rows)
+    return lines + ["Real sim time counts the boot (Rover arms in GUIDED about 45 s in); the "
+                    "mock is ready at once. *Min clearance*: the truth track's closest approach "
+                    "to an obstacle's edge (the hull centre; the safety margin is the planner's "
+                    "4 m). Real SITL cannot fly a scenario's vessels (its AIS simulator, "
+                    "`SIM_AIS`, draws random vessels that never move), so a case with traffic "
+                    "is flown on it without the traffic, as its note says.", ""]

@@ -35,7 +35,9 @@ from ..planner.obstacles import Obstacles
 from ..planner.tiles import pieces
 from ..planner.visibility import OptimalPath, VisibilityGraph
 from ..scenario import Scenario
+from .markdown import Plots, fmt, median, pct, table
 from .quality import Job, clearance_for, evaluate
+from .results import Goal
 
 __all__ = ["Site", "SITES", "QUICK_SITES", "CLEAR_M", "MIN_SPAN", "site_land", "site_obstacles",
            "BUDGET", "Pair", "choose_pairs", "site_scenarios", "coastline_scenarios", "run_site",
@@ -274,3 +276,102 @@ def bench_part(config: PlannerConfig, *, quick: bool = False, pairs: int | None 
     cases = [c for s in sites for c in s["cases"]]
     return {"clearance_m": clearance_for(config), "clear_m": CLEAR_M, "seed": seed,
             "sites": sites, "summary": summary(cases)}
+
+
+# ---------------------------------------------------------------------- the report's section
+_COAST_GOAL = "coastline: 100 % reached, no land touched, median path <= 1.05 x shortest"
+
+
+def report_goals(d: dict[str, Any] | None) -> list[Goal]:
+    if d is None or "skipped" in d:
+        return [Goal(_COAST_GOAL, "", "not run" if d is None else d["skipped"], None, "")]
+    s = d["summary"]
+    met = s["success_rate"] == 1.0 and s["land_touched"] == 0 and s["ratio_median"] <= 1.05
+    gaps = [f"{s['cases'] - s['reached']} not reached" if s["reached"] < s["cases"] else "",
+            f"{s['land_touched']} touched land" if s["land_touched"] else "",
+            f"median {pct(s['ratio_median'] - 1.05)} over" if s["ratio_median"] > 1.05 else ""]
+    return [Goal(_COAST_GOAL, "100 %, 0, <= 1.05",
+                 f"{s['reached']}/{s['cases']} reached, {s['land_touched']} touched land, "
+                 f"median {fmt(s['ratio_median'], 3)}", met, "; ".join(g for g in gaps if g))]
+
+
+def report_why(d: dict[str, Any] | None) -> str:
+    """Where the length goes: escapes (route choice) against the stand-off of free runs."""
+    if not d or "sites" not in d:
+        return ""
+    ok = [c for s in d["sites"] for c in s["cases"] if c["success"]]
+    esc = [c["ratio"] for c in ok if c["escapes"]]
+    free = [c["ratio"] for c in ok if not c["escapes"]]
+    med = (lambda v: fmt(float(np.median(v)), 3) if v else "–")  # noqa: E731
+    return (f"The {len(esc)} reached pairs that needed an escape have a median ratio "
+            f"{med(esc)}, the {len(free)} without one {med(free)}: where the field alone "
+            "steers, the APF's stand-off (repulsion out to rho0) costs that little; the length "
+            "is lost where the field leads the boat into a channel or bay that does not go "
+            "through (the shortest path sees the whole map, the field only rho0 about the "
+            "boat) and the escape backs out. The paths came to "
+            f"{fmt(d['summary']['min_clearance_m'], 1)} m of land at the closest; the shortest "
+            f"path keeps {d['clearance_m']:g} m at every bend." + _unreached(d))
+
+
+def _unreached(d: dict[str, Any]) -> str:
+    bad = [c for s in d["sites"] for c in s["cases"] if not c["success"]]
+    if not bad:
+        return ""
+    return (" Not reached: " + ", ".join(
+        f"{c['scenario']} (stopped after {c['steps']} steps, {c['escapes']} escapes, shortest "
+        f"path {fmt(c['optimal_length_m'] / 1e3, 1)} km)" for c in bad) + ".")
+
+
+def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
+    d = part["data"]
+    lines = ["## Real coastlines", ""]
+    if "skipped" in d:
+        return lines + [f"*Skipped: {d['skipped']}.*", ""]
+    s = d["summary"]
+    lines += [f"Real harbours and archipelagos, GSHHG full resolution (the land within a "
+              "square window about each site, cut into the planner's pieces as a chart is). "
+              f"Start/goal pairs are drawn from a seeded generator (seed {d['seed']}): both "
+              f"ends in open water, at least {d['clear_m']:g} m from land, at least half the "
+              "window apart, their straight line crossing land, and a shortest path that stays "
+              "in the window. *shortest*: the visibility-graph shortest path at the planner's "
+              f"safety margin ({d['clearance_m']:g} m from land; `bench/optimal.py`), the "
+              "yardstick of the quality suites. *ratio*: the planner's path over it. "
+              "*touched*: path segments entering land. *load*: GSHHG window read, converted "
+              "and cut (wall / CPU). *map MB*: resident memory after loading the map minus "
+              "before (/proc/self/statm); *peak MB*: the site's process high-water mark "
+              "(ru_maxrss; each site runs in a fresh process, so this includes the "
+              "interpreter and its imports).", ""]
+    lines += table(
+        ["site", "window", "vertices", "pieces", "pairs", "reached", "touched", "ratio median",
+         "ratio max", "min clearance", "plan s (median)", "load s wall / CPU", "map MB",
+         "peak MB"],
+        [[f"{x['name']}: {x['what']}", f"{2 * x['half_km']:g} km", str(x["vertices"]),
+          str(x["pieces"]), str(len(x["cases"])),
+          f"{sum(c['success'] for c in x['cases'])}/{len(x['cases'])}",
+          str(sum(c["collisions"] > 0 for c in x["cases"])),
+          fmt(median([c["ratio"] for c in x["cases"] if c["success"]]), 3),
+          fmt(max((c["ratio"] for c in x["cases"] if c["success"]), default=None), 3),
+          fmt(min((c["min_clearance_m"] for c in x["cases"]), default=None), 1, " m"),
+          fmt(median([c["compute_s"] for c in x["cases"]]), 1),
+          f"{x['load_s']:.2f} / {x['load_cpu_s']:.2f}", fmt(x["map_mb"], 1),
+          fmt(x["peak_mb"], 0)] for x in d["sites"]])
+    lines += [f"All sites: {s['reached']}/{s['cases']} reached, {s['land_touched']} touched "
+              f"land, path ratio median {fmt(s['ratio_median'], 3)}, p90 "
+              f"{fmt(s['ratio_p90'], 3)}, max {fmt(s['ratio_max'], 3)}; smallest clearance "
+              f"{fmt(s['min_clearance_m'], 1)} m.", ""]
+    if s.get("searches"):  # results saved before the searches were timed have none
+        lines += [f"Escape searches (CPU of each planner step that started an escape: a swarm "
+                  f"search or a visibility route round the land; a site's cases share its "
+                  f"route graph, as a mission's legs do): {s['searches']}, median "
+                  f"{fmt(s['search_median_ms'], 1)} ms, p90 {fmt(s['search_p90_ms'], 1)} ms, max "
+                  f"{fmt(s['search_max_ms'], 1)} ms; {s['searches_over_100ms']} over 100 ms. "
+                  "They run off the service's event loop.", ""]
+    lines += table(
+        ["case", "straight", "shortest", "path", "ratio", "escapes", "steps", "plan s",
+         "search max"],
+        [[c["scenario"], fmt(p["straight_m"], 0, " m"), fmt(c["optimal_length_m"], 0, " m"),
+          fmt(c["path_length_m"], 0, " m"), fmt(c["ratio"], 3), str(c["escapes"]),
+          str(c["steps"]), fmt(c["compute_s"], 1),
+          fmt(1e3 * max(c["search_s"]) if c.get("search_s") else None, 0, " ms")]
+         for x in d["sites"] for p, c in zip(x["pairs"], x["cases"], strict=True)])
+    return lines

@@ -360,3 +360,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+# ---------------------------------------------------------------------- the report's section
+def report_section(part: dict[str, Any]) -> list[str]:
+    e = part["data"]
+    return ["## 5. Encounters: the rules of the road against plain repulsion", "",
+            e["method"], "", *summary_lines(e["rows"]),
+            "Per case: `docs/bench/encounters.json` (or `python -m "
+            "usv_guidance.bench.encounters` for the markdown table).", ""]

@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 
 from ..geo import GeoOrigin
+from .markdown import Plots, fmt, table
+from .results import Goal
 
 __all__ = ["SITE", "HALF_WIDTHS_KM", "BASELINE_REF", "gshhg_file", "coast_geojson",
            "open_water", "write_chart", "run_map_scale", "bench_part", "resident_mb",
@@ -362,3 +364,88 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+# ---------------------------------------------------------------------- the report's section
+_MAP_GOAL = ("map scale, the largest real chart: median step <= 0.2 ms, p99 <= 5 ms, each "
+             "escape search <= 100 ms, peak <= 300 MB, load <= 5 s")
+
+
+def report_goals(d: dict[str, Any] | None) -> list[Goal]:
+    """Issue 10's goals on the largest window's chart (the new code)."""
+    rows = [] if d is None or "skipped" in d else [
+        r for r in d["rows"] if r.get("code") == "new" and "step_median_ms" in r]
+    if not rows:
+        why = "not run" if d is None else d.get("skipped", "no row measured")
+        return [Goal(_MAP_GOAL, "", why, None, "")]
+    r = max(rows, key=lambda x: x["vertices"])
+    checks = [("median", r["step_median_ms"], 0.2, " ms"), ("p99", r["step_p99_ms"], 5.0, " ms"),
+              ("search", r["search_max_ms"], 100.0, " ms"), ("peak", r["peak_mb"], 300.0, " MB"),
+              ("load", r["load_s"], 5.0, " s")]
+    gaps = [f"{k} {fmt(v - lim, 3)}{u} over" for k, v, lim, u in checks if v > lim]
+    return [Goal(_MAP_GOAL, "0.2 ms, 5 ms, 100 ms, 300 MB, 5 s",
+                 f"{r['vertices']:,} vertices: median {fmt(r['step_median_ms'], 3)} ms, p99 "
+                 f"{fmt(r['step_p99_ms'], 2)} ms, search {fmt(r['search_max_ms'], 1)} ms, peak "
+                 f"{fmt(r['peak_mb'], 0)} MB, load {fmt(r['load_s'], 2)} s",
+                 not gaps, "; ".join(gaps))]
+
+
+def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
+    m = part["data"]
+    lines = ["## Map scale", ""]
+    if "skipped" in m:
+        return lines + [f"*Skipped: {m['skipped']}.*", ""]
+    lat, lon = m["site"]
+    lines += [f"Windows of growing size on a real coastline (GSHHG full resolution, the land "
+              f"within a half-width of {lat:g} N, {lon:g} E), written as GeoJSON charts and "
+              "loaded as scenarios (read, convert, cut into pieces); `improved` flies start/goal "
+              "pairs about 2-3 km apart in open water across the centre, one fresh process per "
+              "map. Step times are CPU time of `Planner.step` (the machine is shared), apart "
+              "from the steps that ran an escape search (\"search\"); the pairs are flown "
+              "in identical rounds (*rounds*) and each step counts its least time over them "
+              "(the planner is deterministic; a shared machine's noise only adds), searches "
+              "from the first round (later ones reuse its route graph). *numpy op*: the "
+              "least time of one small numpy operation (a scalar minus 91 values) in that "
+              "process, the machine's speed at what a step is made of (0.65-1.1 us when "
+              "this machine is quiet; a busy host has doubled it). *load*: wall / CPU seconds "
+              "of loading the scenario with its chart. *map MB*: the resident memory the "
+              "loaded map adds (RSS after loading minus RSS just before, /proc/self/statm); "
+              "*peak MB*: the process's high-water mark over load and planning (ru_maxrss, "
+              "with the interpreter and its imports). *old*: the code "
+              f"before charts (`{m['baseline'] or 'not available'}`) on the same land as plain "
+              "polygons, up to where it stops being practical.", ""]
+    lines += table(
+        ["half-width", "vertices", "code", "polygons", "load", "steps", "rounds", "median",
+         "p99", "searches", "search max", "reached", "map MB", "peak MB", "numpy op"],
+        [[f"{r['half_width_km']:g} km", str(r["vertices"]), r["code"], str(r.get("pieces", "")),
+          _load(r), str(r.get("steps", "")), str(r.get("rounds", 1)),
+          fmt(r.get("step_median_ms"), 3, " ms"), fmt(r.get("step_p99_ms"), 2, " ms"),
+          str(r.get("searches", "")), fmt(r.get("search_max_ms"), 1, " ms"),
+          str(r.get("reached", r.get("failed", ""))), fmt(r.get("map_mb"), 0),
+          fmt(r.get("peak_mb"), 0), fmt(r.get("numpy_op_us"), 2, " us")] for r in m["rows"]])
+    lines += plots.add("map_scale.png", "Planner cost against chart size (real coastline)",
+                       lambda ax: _plot_map_scale(ax, m["rows"]), size=(10.0, 4.0), ncols=2)
+    return lines
+
+
+def _load(r: dict[str, Any]) -> str:
+    if r.get("load_cpu_s") is None:
+        return fmt(r.get("load_s"), 2, " s")
+    return f"{r['load_s']:.2f} / {r['load_cpu_s']:.2f} s"
+
+
+def _plot_map_scale(axes: Any, rows: list[dict[str, Any]]) -> None:
+    for code, mark in (("new", "o-"), ("old", "x--")):
+        rs = [r for r in rows if r["code"] == code and "step_median_ms" in r]
+        v = [r["vertices"] for r in rs]
+        axes[0].loglog(v, [r["step_median_ms"] for r in rs], mark, label=f"{code}, median step")
+        axes[0].loglog(v, [r["step_p99_ms"] for r in rs], mark, alpha=0.5,
+                       label=f"{code}, p99 step")
+        axes[1].loglog(v, [max(r["load_s"], 1e-3) for r in rs], mark, label=f"{code}, load s")
+        axes[1].loglog(v, [max(r["map_mb"], 1.0) for r in rs], mark, alpha=0.5,
+                       label=f"{code}, map MB")
+    axes[0].axhline(0.2, color="k", ls=":", lw=1, label="goal: median 0.2 ms")
+    for ax, unit in ((axes[0], "ms"), (axes[1], "s / MB")):
+        ax.set_xlabel("chart vertices")
+        ax.set_ylabel(unit)
+        ax.legend(fontsize=7)

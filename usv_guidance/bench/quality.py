@@ -25,7 +25,9 @@ from ..planner.kinematic import run
 from ..planner.metrics import min_clearance, path_length, smoothness
 from ..scenario import Scenario
 from ..schema import replace_nested
+from .markdown import Plots, fmt, pct, plot_paths, table
 from .optimal import shortest_path
+from .results import Goal
 from .runner import Mapper
 
 __all__ = [
@@ -315,3 +317,152 @@ def example_paths(sc: Scenario, planners: Sequence[str], config: PlannerConfig, 
         out["paths"][p] = res.path[:: max(1, len(res.path) // 2000)].tolist()
         out["virtual_targets"][p] = res.virtual_targets.tolist()
     return out
+
+
+# ---------------------------------------------------------------------- the report's section
+_SUITE_TITLES = {"paper": "the paper's cases", "traps": "trap set",
+                 "random": "random fields"}
+
+
+def summary_row(q: dict[str, Any], suite: str, planner: str) -> dict[str, Any] | None:
+    for row in q["summary"]:
+        if row["suite"] == suite and row["planner"] == planner:
+            return row
+    return None
+
+
+def report_goals(q: dict[str, Any] | None) -> list[Goal]:
+    names = ["improved success >= 0.98, zero collisions (random, traps)",
+             "improved median path ratio <= 1.08 (random)",
+             "traditional visibly worse on traps"]
+    if q is None:
+        return [Goal(n, "", "not run", None, "") for n in names]
+    out = []
+    rnd, trp = summary_row(q, "random", "improved"), summary_row(q, "traps", "improved")
+    if rnd and trp:
+        worst = min(rnd["success_rate"], trp["success_rate"])
+        coll = rnd["collisions"] + trp["collisions"]
+        met = worst >= 0.98 and coll == 0
+        gap = "" if met else (f"success {pct(0.98 - worst)} short" if worst < 0.98 else "") + (
+            f"; {coll} colliding segments" if coll else "")
+        out.append(Goal(names[0], ">= 98 % and 0 collisions",
+                        f"random {pct(rnd['success_rate'])}, traps {pct(trp['success_rate'])},"
+                        f" {coll} collisions", met, gap.strip("; ")))
+    if rnd:
+        r = rnd["ratio_median"]
+        met = r is not None and r <= 1.08
+        out.append(Goal(names[1], "<= 1.08", fmt(r, 3), met,
+                        "" if met or r is None else f"{pct(r - 1.08)} over"))
+    tt, ti = summary_row(q, "traps", "traditional"), trp
+    if tt and ti:
+        diff = ti["success_rate"] - tt["success_rate"]
+        met = diff >= 0.25  # "visibly": at least a quarter of the traps apart
+        out.append(Goal(names[2], "improved - traditional >= 25 points on traps",
+                        f"traditional {pct(tt['success_rate'])} vs improved "
+                        f"{pct(ti['success_rate'])}", met,
+                        "" if met else f"{pct(0.25 - diff)} short"))
+    return out
+
+
+def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
+    q = part["data"]
+    lines = ["## 1. Planning quality", ""]
+    n = {k: len(v) for k, v in q["suites"].items()}
+    lines += [
+        f"Suites (`usv_guidance/bench/suites.py`): paper cases ({n['paper']}), trap set "
+        f"({n['traps']}: U cups of 4 depths as polygons and 2 as circle groups, gates of "
+        "30-110 m, walls of 300-700 m, a goal 10/25 m beside an obstacle, rings whose gap "
+        "puts the Eq. (14) enclosure score at 0.45-0.75 at their centre), and "
+        f"{n['random']} seeded random fields of 20-45 circles (odd seeds: 35 % star polygons) "
+        "of 20-60 m between (0, 0) and (900, 900).", "",
+        "A case **succeeds** when the goal is reached within the goal tolerance, inside the step "
+        "budget, with no path segment entering an obstacle. The **path ratio** divides the path "
+        "length by the shortest collision-free path keeping the safety margin "
+        f"({q['clearance_m']:g} m): our own visibility graph (`usv_guidance/bench/optimal.py`: "
+        "circles as circumscribed 32-gons, polygons offset with circumscribed corner arcs, "
+        "tangent-pruned edges checked against the true obstacles in vectorised batches, "
+        "Dijkstra on heapq), cross-checked in the tests against closed forms and against "
+        "extremitypathfinder on the same outlines. Ratios are over successful cases only; a run "
+        "stops within the goal tolerance, so a ratio can sit a fraction of a percent under 1. "
+        "Path length and ratio are over successful cases; heading change counts every step's "
+        "turn, per 100 m divides it by the path length.", "",
+    ]
+    if q.get("paper_random_limit"):  # results saved by an older bench
+        lines += [f"`improved-paper` (the paper's method alone) runs on the first "
+                  f"{q['paper_random_limit']} random fields only: it re-escapes until its step "
+                  "budget in most of them, at several seconds each.", ""]
+    for suite in ("paper", "traps", "random"):
+        rows = [r for r in q["summary"] if r["suite"] == suite]
+        lines += [f"### {_SUITE_TITLES[suite].capitalize()}", ""]
+        lines += table(
+            ["planner", "cases", "success", "collisions (cases)", "path (median)",
+             "ratio median / p90 / max",
+             "heading sum (median)", "per 100 m", "max turn", "final error", "escapes (ok)",
+             "time / case", "time / step"],
+            [[r["planner"], str(r["cases"]) + (f" (+{r['infeasible']} infeasible)"
+                                               if r["infeasible"] else ""),
+              pct(r["success_rate"]), f"{r['collisions']} ({r['cases_with_collisions']})",
+              fmt(r.get("path_median_m"), 0, " m"),
+              f"{fmt(r['ratio_median'], 3)} / {fmt(r['ratio_p90'], 3)} / {fmt(r['ratio_max'], 2)}",
+              fmt(r["heading_sum_median_deg"], 0, "°"), fmt(r["heading_per_100m_median_deg"], 0,
+                                                           "°"),
+              fmt(r["heading_max_median_deg"], 0, "°"), fmt(r["final_error_median_m"], 1, " m"),
+              f"{r['escapes']} ({r['escapes_succeeded']})",
+              fmt(r["compute_median_s"], 2, " s"), fmt(r["step_median_ms"], 2, " ms")]
+             for r in rows])
+    lines += plots.add("quality_success.png", "Success rate by planner and suite",
+                       lambda ax: _plot_success(ax, q))
+    lines += plots.add("quality_ratio.png", "Path ratio to the optimum (successful cases)",
+                       lambda ax: _plot_ratio(ax, q))
+    for name, ex in q.get("examples", {}).items():
+        lines += plots.add(f"path_{name}.png", f"Paths on `{name}` (dashed: the optimum)",
+                           lambda ax, ex=ex: plot_paths(ax, ex), size=(6.5, 6.5))
+    lines += _failures(q)
+    return lines
+
+
+def _failures(q: dict[str, Any]) -> list[str]:
+    bad = [c for c in q["cases"] if c["planner"] == "improved" and c["feasible"]
+           and not c["success"]]
+    lines = ["### Where `improved` fails", ""]
+    if not bad:
+        return lines + ["Nowhere: every feasible case succeeded.", ""]
+    lines += [f"{len(bad)} case(s); re-run one with `usv-guidance plan` after saving it with "
+              "`usv_guidance.bench.suites.scenario_to_dict`.", ""]
+    rows = []
+    for c in bad:
+        why = []
+        if not c["reached"]:
+            why.append("goal not reached")
+        if c["collisions"]:
+            why.append(f"{c['collisions']} colliding segments")
+        rows.append([c["suite"], f"`{c['scenario']}`", ", ".join(why) or "final error",
+                     fmt(c["final_error_m"], 1, " m"), str(c["steps"]),
+                     f"{c['escapes']} ({c['escapes_succeeded']})"])
+    return lines + table(["suite", "scenario", "why", "final error", "steps", "escapes (ok)"],
+                          rows)
+
+
+def _plot_success(ax: Any, q: dict[str, Any]) -> None:
+    suites = ["paper", "traps", "random"]
+    planners = q["planners"]
+    w = 0.8 / len(planners)
+    for k, p in enumerate(planners):
+        vals = [(summary_row(q, s, p) or {}).get("success_rate") or 0.0 for s in suites]
+        ax.bar(np.arange(3) + k * w, vals, w, label=p)
+    ax.axhline(0.98, color="k", ls=":", lw=1, label="goal 0.98")
+    ax.set_xticks(np.arange(3) + 0.4 - w / 2, suites)
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=8)
+
+
+def _plot_ratio(ax: Any, q: dict[str, Any]) -> None:
+    planners = q["planners"]
+    data = [[c["ratio"] for c in q["cases"] if c["planner"] == p and c["suite"] == "random"
+             and c["success"] and c["ratio"] is not None] or [np.nan] for p in planners]
+    ax.boxplot(data, showfliers=True)
+    ax.set_xticks(np.arange(1, len(planners) + 1), planners)
+    ax.axhline(1.08, color="k", ls=":", lw=1, label="goal 1.08")
+    ax.set_ylabel("path length / optimum (random fields)")
+    ax.legend(fontsize=8)

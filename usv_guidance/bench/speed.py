@@ -45,6 +45,8 @@ from ..planner.obstacles import Obstacles
 from ..planner.pso import minimize, seed_swarm, virtual_target_cost
 from ..planner.trap import free_sector
 from ..scenario import Scenario
+from .markdown import Plots, fmt, pct, table
+from .results import Goal
 
 __all__ = [
     "StepTiming",
@@ -358,3 +360,100 @@ def bench_part(config: PlannerConfig, *, quick: bool = False) -> dict[str, Any]:
         rows.append(row)
     return {"steps": [asdict(t) for t in timings], "pso": rows, "pso_case": u_trap.name,
             "step_count": steps}
+
+
+# ---------------------------------------------------------------------- the report's section
+def report_goals(s: dict[str, Any] | None) -> list[Goal]:
+    names = ["PSO >= 3x faster than pyswarms (equal settings)",
+             "median planner step <= 50 us at 100 obstacles"]
+    if s is None:
+        return [Goal(n, "", "not run", None, "") for n in names]
+    ratios = [p["ratio_equal"] for p in s["pso"]]
+    worst = min(ratios)
+    met = worst >= 3.0
+    out = [Goal(names[0], ">= 3.0x at default and severe sizes",
+                ", ".join(f"{p['size']} {p['ratio_equal']:.2f}x" for p in s["pso"]), met,
+                "" if met else f"{3.0 - worst:.2f}x short (worst size)")]
+    row = next(r for r in s["steps"] if r["obstacles"] == 100 and r["polygons"] == 0)
+    med = row["median_us"]
+    met = med <= 50.0
+    out.append(Goal(names[1], "<= 50 us (100 circles)", f"{med:.1f} us", met,
+                    "" if met else f"{med - 50.0:.1f} us ({pct(med / 50.0 - 1)}) over"))
+    return out
+
+
+def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
+    s = part["data"]
+    lines = ["## 2. Speed", "", "### Planner step time", "",
+             f"`improved` stepped up to {s['step_count']} times along its own path through "
+             "seeded fields of small obstacles (2-6 m, so even 1000 leave the water mostly "
+             "free), timing each `Planner.step` call, stopping early after 5 swarm searches or "
+             "30 s per field. Steps that ran a swarm search are counted apart (\"search "
+             "steps\"); the plain columns are the steps that did not.", ""]
+    lines += table(
+        ["obstacles", "of which polygons", "steps", "median", "p99", "search steps",
+         "search median", "p99 of all steps"],
+        [[str(r["obstacles"]), str(r["polygons"]), str(r["steps"]), fmt(r["median_us"], 1, " us"),
+          fmt(r["p99_us"], 1, " us"), str(r["search_steps"]),
+          fmt(None if r["search_median_us"] is None else r["search_median_us"] / 1e3, 1, " ms"),
+          fmt(r["all_p99_us"] / 1e3, 2, " ms")] for r in s["steps"]])
+    lines += plots.add("speed_steps.png", "Median planner step time against obstacle count",
+                       lambda ax: _plot_steps(ax, s))
+    lines += ["### One PSO escape search against pyswarms", "",
+              f"The first escape of `improved` on `{s['pso_case']}`: the same Eq. (15) "
+              "objective (one vectorised call per swarm) and the same initial swarm, with early "
+              "stopping off on both, so both make the same number of objective calls. *equal*: "
+              "pyswarms `GlobalBestPSO` with the same particles, calls, velocity clamp, box "
+              "bounds around our disc, inertia 0.9 -> 0.4 (its `lin_variation`; c1/c2 held at "
+              "1.5 since its `optimize` cannot pass their end values). *user*: pyswarms as its "
+              "docs show it (c1 0.5, c2 0.3, w 0.9, random start). *user, per-particle cost*: "
+              "the same with the cost written for one point and looped over the swarm. "
+              "*ours as configured*: with the configured early stop. pyswarms runs with "
+              "verbose off, in a spawned worker whose working directory is a temporary "
+              "directory (it writes report.log). Medians of repeated, interleaved runs.", ""]
+    lines += table(
+        ["size", "particles x iters", "ours", "ours as configured", "objective alone",
+         "of which line of sight", "pyswarms equal", "ratio", "swarm overhead ratio",
+         "pyswarms user", "ratio",
+         "user, per-particle cost", "ratio"],
+        [[p["size"], f"{p['particles']} x {p['iterations']}", fmt(p["ours_ms"], 1, " ms"),
+          fmt(p["ours_configured_ms"], 1, " ms"), fmt(p["objective_ms"], 1, " ms"),
+          fmt(p["objective_ms"] - p["objective_no_los_ms"], 1, " ms"),
+          fmt(p["pyswarms_equal_ms"], 1, " ms"), fmt(p["ratio_equal"], 2, "x"),
+          fmt(p["overhead_ratio_equal"], 2, "x"), fmt(p["pyswarms_user_ms"], 1, " ms"),
+          fmt(p["ratio_user"], 2, "x"), fmt(p["pyswarms_user_loop_ms"], 0, " ms"),
+          fmt(p["ratio_user_loop"], 1, "x")] for p in s["pso"]])
+    lines += ["*objective alone*: the same number of objective calls on a fixed swarm. "
+              "*swarm overhead ratio*: (pyswarms - objective) / (ours - objective), the two "
+              "swarm implementations with the shared objective taken out. Best values found "
+              "(equal settings): " + ", ".join(
+                  f"{p['size']} ours {p['ours_value']:.4f} / pyswarms "
+                  f"{p['pyswarms_equal_value']:.4f}" for p in s["pso"]) + ".", ""]
+    lines += plots.add("speed_pso.png", "One escape search: ours against pyswarms",
+                       lambda ax: _plot_pso(ax, s))
+    return lines
+
+
+def _plot_steps(ax: Any, s: dict[str, Any]) -> None:
+    for share, label in ((False, "circles"), (True, "20 % polygons")):
+        rows = [r for r in s["steps"] if bool(r["polygons"]) == share]
+        ax.loglog([r["obstacles"] for r in rows], [r["median_us"] for r in rows], "o-",
+                  label=f"{label}, median")
+        ax.loglog([r["obstacles"] for r in rows], [r["p99_us"] for r in rows], "x:",
+                  label=f"{label}, p99")
+    ax.axhline(50.0, color="k", ls=":", lw=1, label="goal 50 us at 100")
+    ax.set_xlabel("obstacles")
+    ax.set_ylabel("step time, us")
+    ax.legend(fontsize=8)
+
+
+def _plot_pso(ax: Any, s: dict[str, Any]) -> None:
+    keys = [("ours_ms", "ours"), ("objective_ms", "objective alone"),
+            ("pyswarms_equal_ms", "pyswarms equal"), ("pyswarms_user_ms", "pyswarms user")]
+    w = 0.8 / len(keys)
+    for k, (key, label) in enumerate(keys):
+        ax.bar(np.arange(len(s["pso"])) + k * w, [p[key] for p in s["pso"]], w, label=label)
+    ax.set_xticks(np.arange(len(s["pso"])) + 0.4 - w / 2,
+                  [f"{p['size']} ({p['particles']}x{p['iterations']})" for p in s["pso"]])
+    ax.set_ylabel("ms per search")
+    ax.legend(fontsize=8)

@@ -27,6 +27,7 @@ import numpy as np
 from ..planner.apf import PlannerConfig
 from ..scenario import Scenario
 from ..schema import replace_nested
+from .markdown import Plots, fmt, pct, table
 from .quality import CaseResult, Job, clearance_for, evaluate, optimal_lengths
 from .runner import Mapper
 
@@ -269,3 +270,92 @@ def run_options(
             rows.append(OptionRow(option=opt, value=str(v).lower(), is_default=default,
                                   suite=fam, **_outcome(sel)))
     return rows
+
+
+# ---------------------------------------------------------------------- the report's section
+_AXIS_TITLES = {"k_att": "K_att (attraction gain)", "k_rep": "K_rep (improved repulsion gain)",
+                "rho0_m": "rho0 (repulsion range)",
+                "pso_size": "PSO size (particles x iterations, normal / severe)"}
+
+
+def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
+    w = part["data"]
+    lines = ["## 4. Parameter sensitivity", "",
+             f"`{w['planner']}` over {len(w['scenarios'])} cases (the quick trap set and the "
+             "first random fields), one axis at a time with the others at their defaults; "
+             "**bold** is the default. Each (grid point, case) is a job for a process pool "
+             "over every core; `usv_guidance.bench.sweep.run_sweep(..., mapper=...)` takes any "
+             "`Executor.map` (Dask's `client.get_executor().map`, Ray's) instead.", ""]
+    rows = []
+    for r in w["rows"]:
+        b = "**" if r["is_default"] else ""
+        rows.append([_AXIS_TITLES[r["axis"]], f"{b}{r['value']}{b}", f"x{r['factor']:g}",
+                     f"{b}{pct(r['success_rate'])}{b}", f"{b}{fmt(r['ratio_median'], 3)}{b}",
+                     f"{b}{fmt(r.get('ratio_mean'), 3)}{b}", str(r["collisions"])])
+    lines += table(["parameter", "value", "of default", "success", "median ratio",
+                     "mean ratio", "collisions"], rows)
+    lines += plots.add("sweep.png", "Sensitivity (filled marker: the default)",
+                       lambda axes: _plot_sweep(axes, w), size=(10, 4), ncols=2)
+    if w.get("options"):
+        fams = w.get("option_families", {})
+        lines += ["", "On/off options, each value with the others at their defaults, over "
+                  + ", ".join(f"{n} {k}" for k, n in fams.items())
+                  + " (success / median path ratio); **bold** is the default.", ""]
+        orows = []
+        for r in w["options"]:
+            b = "**" if r["is_default"] else ""
+            orows.append([r["option"], f"{b}{r['value']}{b}", r["suite"], str(r["cases"]),
+                          f"{b}{pct(r['success_rate'])}{b}", f"{b}{fmt(r['ratio_median'], 3)}{b}",
+                          fmt(r["ratio_mean"], 3), str(r["collisions"])])
+        lines += table(["option", "value", "suite", "cases", "success", "median ratio",
+                         "mean ratio", "collisions"], orows)
+        lines += ["Over every family together (the `all` rows: success first, then the median "
+                  "path ratio, then collisions):", ""]
+        lines += [f"- {line}" for line in option_verdicts(w["options"])] + [""]
+    return lines
+
+
+def option_verdicts(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Per option, the value that does best on the ``all`` rows, and whether it is the
+    default."""
+    out = []
+    for opt in dict.fromkeys(r["option"] for r in rows):
+        every = [r for r in rows if r["option"] == opt and r["suite"] == "all"]
+        if not every:
+            continue
+
+        def key(r: dict[str, Any]) -> tuple[float, float, int]:
+            ratio = r["ratio_median"]
+            return (-(r["success_rate"] or 0.0),
+                    ratio if ratio is not None and math.isfinite(ratio) else math.inf,
+                    r["collisions"])
+
+        best = min(every, key=key)
+        default = next(r for r in every if r["is_default"])
+        tie = key(best) == key(default)
+        out.append(f"`{opt}`: best `{best['value']}` ({pct(best['success_rate'])}, "
+                   f"{fmt(best['ratio_median'], 3)}); "
+                   + ("the default, kept." if tie else
+                      f"the default `{default['value']}` gives "
+                      f"{pct(default['success_rate'])}, {fmt(default['ratio_median'], 3)}."))
+    return out
+
+
+def _plot_sweep(axes: Any, w: dict[str, Any]) -> None:
+    for axis in _AXIS_TITLES:
+        rows = [r for r in w["rows"] if r["axis"] == axis]
+        x = [r["factor"] for r in rows]
+        for ax, key in zip(axes, ("success_rate", "ratio_mean"), strict=True):
+            y = [np.nan if r.get(key) is None else r[key] for r in rows]
+            line, = ax.semilogx(x, y, "o-", mfc="none", label=axis)
+            d = [r for r in rows if r["is_default"]]
+            if d and d[0].get(key) is not None:
+                ax.plot([1.0], [d[0][key]], "o", color=line.get_color())
+    axes[0].set_ylabel("success rate")
+    axes[1].set_ylabel("mean path ratio (successful cases)")
+    factors = sorted({r["factor"] for r in w["rows"]})
+    for ax in axes:
+        ax.minorticks_off()
+        ax.set_xticks(factors, [f"x{f:g}" for f in factors])
+        ax.set_xlabel("factor of the default")
+        ax.legend(fontsize=8)
