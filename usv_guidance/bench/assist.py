@@ -15,15 +15,17 @@ from __future__ import annotations
 import asyncio
 import os
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from ..api.ardupilot import ArduPilotSitlError, find_start_boat
 from ..api.assist_flight import MISSIONS, AssistResult, extra_distance, fly_assist
 from ..config import Config
 from ..errors import UsvGuidanceError
-from .markdown import fmt, pct, table
+from .markdown import Plots, fmt, pct, table
+from .results import PartResults
 
-__all__ = ["bench_part", "row"]
+__all__ = ["bench_part", "row", "AssistResults"]
 
 REAL_SPEEDUP = 30.0  # the test suite's real-SITL speed (steady on 2 shared cores)
 
@@ -49,7 +51,7 @@ def _fly_pair(mission: Any, config: Config, **kw: Any) -> dict[str, Any]:
 
 def bench_part(config: Config, *, quick: bool = False,
                sitl: str | os.PathLike[str] | None = None,
-               progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+               progress: Callable[[str], None] | None = None) -> AssistResults:
     """The AUTO-assist section: every mission on the mock, and on the real SITL when found
     (``sitl``, else $USV_GUIDANCE_ARDUPILOT_SITL); ``quick``: the first mission only."""
     missions = MISSIONS[:1] if quick else MISSIONS
@@ -76,7 +78,7 @@ def bench_part(config: Config, *, quick: bool = False,
                                   "error": str(exc).splitlines()[0] or repr(exc)})
         real = {"speedup": REAL_SPEEDUP, "rows": real_rows}
     svc = config.service
-    return {
+    return AssistResults({
         "method": (
             "Each mission is uploaded by the mission protocol (to the mock's core; to the real "
             "SITL over SERIAL1, the truth link) and flown with `Companion.assist(..., arm=True, "
@@ -94,7 +96,7 @@ def bench_part(config: Config, *, quick: bool = False,
                       "speed": m.speed, "rtl": m.rtl} for m in missions],
         "rows": rows,
         "real": real,
-    }
+    })
 
 
 # ---------------------------------------------------------------------- the report's section
@@ -112,8 +114,16 @@ def _assist_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
     return out
 
 
-def report_section(part: dict[str, Any]) -> list[str]:
-    a = part["data"]
+@dataclass(frozen=True)
+class AssistResults(PartResults):
+    """The AUTO-assist part: each mission assisted against plain AUTO, on the mock and on
+    real SITL."""
+
+    def section(self, plots: Plots) -> list[str]:
+        return _section(self.data)
+
+
+def _section(a: dict[str, Any]) -> list[str]:
     header = ["mission", "reached", "hull contacts", "GUIDED share", "take-overs",
               "hand-backs", "least hull clearance", "distance / plain AUTO", "extra distance"]
     lines = ["## AUTO-assist", "", a["method"], ""]

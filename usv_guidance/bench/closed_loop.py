@@ -36,6 +36,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -53,10 +54,10 @@ from ..planner.metrics import min_clearance
 from ..scenario import Scenario, load_scenario
 from .markdown import Plots, fmt, pct, plot_paths, table
 from .quality import path_metrics, scenario_config
-from .results import Goal
+from .results import Goal, PartResults
 
 __all__ = ["LoopResult", "fly", "fly_in_loop", "fly_real", "idle_realtime_factor", "resample",
-           "max_deviation", "shipped_scenarios", "bench_part"]
+           "max_deviation", "shipped_scenarios", "bench_part", "ClosedLoopResults", "real_section"]
 
 _RANDOM_SUBSET = 6  # random fields flown in the full bench (the quick bench flies none)
 # A just-booted Rover arms in GUIDED ~45 s of sim time after boot (sitl/README.md); the service
@@ -385,7 +386,7 @@ def _mock_beside(cases: list[Scenario], rows: list[dict[str, Any]], config: Conf
 
 def bench_part(config: Config, *, quick: bool = False, planner: str = "improved",
                seed: int = 0, progress: Callable[[str], None] | None = None,
-               sitl: str | os.PathLike[str] | None = None) -> dict[str, Any]:
+               sitl: str | os.PathLike[str] | None = None) -> ClosedLoopResults:
     """The closed-loop section: paper cases (+ random fields) at full speed, latency at 1x,
     and the paper cases on ArduPilot's real SITL where it is found (``sitl``: its
     ``start-boat`` or folder; default $USV_GUIDANCE_ARDUPILOT_SITL)."""
@@ -418,7 +419,7 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
         progress("the mock alone, no client (real-time factor)")
     idle = idle_realtime_factor(lat_case, config, sim_s=100.0 if quick else 300.0)
     svc = config.service
-    return {
+    return ClosedLoopResults({
         "planner": planner,
         "step_m": config.planner.step_m,
         "method": (
@@ -441,28 +442,65 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
         "realtime_factor": {"median": float(np.median(rtf)), "min": float(np.min(rtf)),
                             "runs": len(rtf), "idle": idle},
         "examples": examples,
-    }
+    })
 
 
 # ---------------------------------------------------------------------- the report's section
-def report_goals(c: dict[str, Any] | None) -> list[Goal]:
-    names = ["service loop latency p99 <= 5 ms", "mock SITL >= 100x real time"]
-    if c is None or c.get("latency") is None or c["latency"].get("p99_ms") is None:
-        why = "not run" if c is None else c.get("missing", "not measured")
-        return [Goal(n, "", why, None, "") for n in names]
+_GOALS = ("service loop latency p99 <= 5 ms", "mock SITL >= 100x real time")
+
+
+@dataclass(frozen=True)
+class ClosedLoopResults(PartResults):
+    """The closed-loop part: the service flying the mock (and real SITL), loop latency, the
+    mock's real-time factor."""
+
+    GOALS = _GOALS
+
+    def goals(self) -> list[Goal]:
+        return _goals(self.data, self.meta)
+
+    def section(self, plots: Plots) -> list[str]:
+        return _section(self.data, plots)
+
+
+def _goals(c: dict[str, Any], meta: dict[str, Any]) -> list[Goal]:
+    names = _GOALS
+    if c.get("latency") is None or c["latency"].get("p99_ms") is None:
+        return [Goal.not_measured(n, c.get("missing", "not measured")) for n in names]
     lat = c["latency"]["p99_ms"]
     rtf = c["realtime_factor"]["median"]
     return [
         Goal(names[0], "<= 5 ms", f"{lat:.2f} ms (at 1x, {c['latency']['samples']} ticks)",
              lat <= 5.0,
-             "" if lat <= 5.0 else f"{lat - 5.0:.2f} ms over"),
+             "" if lat <= 5.0 else f"{lat - 5.0:.2f} ms over", why=partial(_why_latency, c)),
         Goal(names[1], ">= 100x", f"{rtf:.0f}x", rtf >= 100.0,
-             "" if rtf >= 100.0 else f"{100.0 - rtf:.0f}x short"),
+             "" if rtf >= 100.0 else f"{100.0 - rtf:.0f}x short",
+             why=partial(_why_realtime, c, meta)),
     ]
 
 
-def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
-    c = part["data"]
+def _why_latency(c: dict[str, Any]) -> str:
+    lat = c["latency"]
+    return (f"The first planning tick, which comes straight after the service's start-up "
+            f"sequence (GUIDED, arming, mission start), took {fmt(lat['first_ms'], 1)} ms; "
+            f"after it the p99 is {fmt(lat['p99_after_first_ms'], 2)} ms over "
+            f"{lat['samples'] - 1} ticks. With one planning tick per "
+            f"{c.get('step_m', '?')} m of travel the real-time run has few ticks, so its "
+            "p99 is close to its maximum.")
+
+
+def _why_realtime(c: dict[str, Any], meta: dict[str, Any]) -> str:
+    rtf = c["realtime_factor"]
+    machine = meta["machine"]
+    load = machine.get("loadavg", [])
+    return (f"Alone, with no client, the mock ran at {fmt(rtf.get('idle'), 0, 'x')}; "
+            f"serving the service (which shares the {machine['usable_cores']} cores) it "
+            f"ran at {rtf['median']:.0f}x. The load average "
+            f"at the end of the part was {' / '.join(str(x) for x in load)}: other work on "
+            "this shared machine competes for the same cores.")
+
+
+def _section(c: dict[str, Any], plots: Plots) -> list[str]:
     lines = ["## 3. Closed loop", ""]
     if c.get("missing"):
         return lines + [f"Not measured: {c['missing']}", ""]

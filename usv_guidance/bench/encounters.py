@@ -50,6 +50,8 @@ from ..planner.metrics import path_length
 from ..planner.obstacles import Obstacles
 from ..planner.traffic import Vessel, bearing_deg, course_vector
 from ..planner.traffic_run import AVOIDANCE, TrafficRun, run_with_traffic
+from .markdown import Plots
+from .results import PartResults
 
 __all__ = [
     "OWN_SPEED",
@@ -67,6 +69,7 @@ __all__ = [
     "render_markdown",
     "summary_lines",
     "bench_part",
+    "EncounterResults",
     "main",
 ]
 
@@ -329,13 +332,13 @@ def render_markdown(rows: Sequence[dict[str, Any]], *, command: str = "") -> str
     return "\n".join(lines) + "\n"
 
 
-def bench_part(config: Any, *, quick: bool = False) -> dict[str, Any]:
+def bench_part(config: Any, *, quick: bool = False) -> EncounterResults:
     """The ``encounters`` part of ``usv-guidance bench``: every Imazu case and the random
     traffic (4 Imazu cases and 5 random ones with ``quick``), with the config's planner and
     colregs sections."""
     cases = (imazu_cases([1, 2, 5, 12]) + random_cases(5)) if quick else None
     rows = encounter_table(cases, config=config.planner, colregs=config.colregs)
-    return {"rows": rows, "summary": summarize(rows), "method": METHOD}
+    return EncounterResults({"rows": rows, "summary": summarize(rows), "method": METHOD})
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -358,14 +361,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(main())
-
 
 # ---------------------------------------------------------------------- the report's section
-def report_section(part: dict[str, Any]) -> list[str]:
-    e = part["data"]
+@dataclass(frozen=True)
+class EncounterResults(PartResults):
+    """The encounters part: every case with both planners, and the summary per family."""
+
+    def section(self, plots: Plots) -> list[str]:
+        return _section(self.data)
+
+
+def _section(e: dict[str, Any]) -> list[str]:
     return ["## 5. Encounters: the rules of the road against plain repulsion", "",
             e["method"], "", *summary_lines(e["rows"]),
             "Per case: `docs/bench/encounters.json` (or `python -m "
             "usv_guidance.bench.encounters` for the markdown table).", ""]
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

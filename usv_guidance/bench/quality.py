@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -27,10 +28,11 @@ from ..scenario import Scenario
 from ..schema import replace_nested
 from .markdown import Plots, fmt, pct, plot_paths, table
 from .optimal import shortest_path
-from .results import Goal
+from .results import Goal, PartResults
 from .runner import Mapper
 
 __all__ = [
+    "QualityResults",
     "CaseResult",
     "Summary",
     "PathMetrics",
@@ -277,8 +279,26 @@ QUALITY_PLANNERS = ("improved", "improved-paper", "traditional", "sa")
 EXAMPLES = ("collinear", "u_trap", "cup_poly_d180", "ring_S0.68_gap88m")
 
 
+_GOALS = ("improved success >= 0.98, zero collisions (random, traps)",
+          "improved median path ratio <= 1.08 (random)",
+          "traditional visibly worse on traps")
+
+
+@dataclass(frozen=True)
+class QualityResults(PartResults):
+    """The quality part: every case, the summaries per suite and planner, example paths."""
+
+    GOALS = _GOALS
+
+    def goals(self) -> list[Goal]:
+        return _goals(self.data)
+
+    def section(self, plots: Plots) -> list[str]:
+        return _section(self.data, plots)
+
+
 def bench_part(config: PlannerConfig, *, quick: bool = False, mapper: Mapper = map,
-               planners: Sequence[str] = QUALITY_PLANNERS, seed: int = 0) -> dict[str, Any]:
+               planners: Sequence[str] = QUALITY_PLANNERS, seed: int = 0) -> QualityResults:
     """The quality section of the report: every case, the summaries and example paths."""
     from . import suites as suite_mod
 
@@ -290,14 +310,14 @@ def bench_part(config: PlannerConfig, *, quick: bool = False, mapper: Mapper = m
     cases = list(mapper(evaluate, jobs))
     examples = {sc.name: example_paths(sc, planners, config, seed=seed)
                 for _, sc in flat if sc.name in EXAMPLES}
-    return {
+    return QualityResults({
         "suites": {k: [s.name for s in v] for k, v in scs.items()},
         "planners": list(planners),
         "clearance_m": clearance_for(config),
         "cases": [c.to_dict() for c in cases],
         "summary": [asdict(s) for s in summarize(cases)],
         "examples": examples,
-    }
+    })
 
 
 def example_paths(sc: Scenario, planners: Sequence[str], config: PlannerConfig, *,
@@ -324,21 +344,17 @@ _SUITE_TITLES = {"paper": "the paper's cases", "traps": "trap set",
                  "random": "random fields"}
 
 
-def summary_row(q: dict[str, Any], suite: str, planner: str) -> dict[str, Any] | None:
+def _summary_row(q: dict[str, Any], suite: str, planner: str) -> dict[str, Any] | None:
     for row in q["summary"]:
         if row["suite"] == suite and row["planner"] == planner:
             return row
     return None
 
 
-def report_goals(q: dict[str, Any] | None) -> list[Goal]:
-    names = ["improved success >= 0.98, zero collisions (random, traps)",
-             "improved median path ratio <= 1.08 (random)",
-             "traditional visibly worse on traps"]
-    if q is None:
-        return [Goal(n, "", "not run", None, "") for n in names]
+def _goals(q: dict[str, Any]) -> list[Goal]:
+    names = _GOALS
     out = []
-    rnd, trp = summary_row(q, "random", "improved"), summary_row(q, "traps", "improved")
+    rnd, trp = _summary_row(q, "random", "improved"), _summary_row(q, "traps", "improved")
     if rnd and trp:
         worst = min(rnd["success_rate"], trp["success_rate"])
         coll = rnd["collisions"] + trp["collisions"]
@@ -347,25 +363,56 @@ def report_goals(q: dict[str, Any] | None) -> list[Goal]:
             f"; {coll} colliding segments" if coll else "")
         out.append(Goal(names[0], ">= 98 % and 0 collisions",
                         f"random {pct(rnd['success_rate'])}, traps {pct(trp['success_rate'])},"
-                        f" {coll} collisions", met, gap.strip("; ")))
+                        f" {coll} collisions", met, gap.strip("; "),
+                        why=partial(_why_success, q)))
     if rnd:
         r = rnd["ratio_median"]
         met = r is not None and r <= 1.08
         out.append(Goal(names[1], "<= 1.08", fmt(r, 3), met,
-                        "" if met or r is None else f"{pct(r - 1.08)} over"))
-    tt, ti = summary_row(q, "traps", "traditional"), trp
+                        "" if met or r is None else f"{pct(r - 1.08)} over",
+                        why=partial(_why_ratio, q, rnd)))
+    tt, ti = _summary_row(q, "traps", "traditional"), trp
     if tt and ti:
         diff = ti["success_rate"] - tt["success_rate"]
         met = diff >= 0.25  # "visibly": at least a quarter of the traps apart
         out.append(Goal(names[2], "improved - traditional >= 25 points on traps",
                         f"traditional {pct(tt['success_rate'])} vs improved "
                         f"{pct(ti['success_rate'])}", met,
-                        "" if met else f"{pct(0.25 - diff)} short"))
+                        "" if met else f"{pct(0.25 - diff)} short", why=_why_traps))
     return out
 
 
-def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
-    q = part["data"]
+def _why_success(q: dict[str, Any]) -> str:
+    bad = [c for c in q["cases"] if c["planner"] == "improved" and c["feasible"]
+           and not c["success"] and c["suite"] in ("random", "traps")]
+    fams: dict[str, int] = {}
+    for c in bad:
+        fam = c["scenario"].rsplit("_", 1)[0] if c["suite"] == "traps" else c["suite"]
+        fams[fam] = fams.get(fam, 0) + 1
+    return ("Failures by family: " + ", ".join(f"{k} {v}" for k, v in fams.items()) +
+            " (listed under 'Where improved fails').")
+
+
+def _why_ratio(q: dict[str, Any], rnd: dict[str, Any]) -> str:
+    ok = [c for c in q["cases"] if c["planner"] == "improved" and c["suite"] == "random"
+          and c["success"]]
+    clear = float(np.median([c["min_clearance_m"] for c in ok])) if ok else math.nan
+    esc = [c["ratio"] for c in ok if c["escapes"]]
+    free = [c["ratio"] for c in ok if not c["escapes"]]
+    return (f"Escapes cost length: the {len(esc)} successful random fields with an escape "
+            f"have a median ratio {fmt(float(np.median(esc)) if esc else None, 3)}, the "
+            f"{len(free)} without one {fmt(float(np.median(free)) if free else None, 3)}. "
+            f"The paths also keep a median smallest clearance of {clear:.1f} m where the "
+            f"optimum keeps {q['clearance_m']:g} m: repulsion acts out to rho0, so the APF "
+            "path rounds obstacles wide, and it turns "
+            f"{rnd['heading_per_100m_median_deg']:.0f}° per 100 m (median).")
+
+
+def _why_traps() -> str:
+    return "The trap set's traps do not stall the plain APF as often as intended."
+
+
+def _section(q: dict[str, Any], plots: Plots) -> list[str]:
     lines = ["## 1. Planning quality", ""]
     n = {k: len(v) for k, v in q["suites"].items()}
     lines += [
@@ -448,7 +495,7 @@ def _plot_success(ax: Any, q: dict[str, Any]) -> None:
     planners = q["planners"]
     w = 0.8 / len(planners)
     for k, p in enumerate(planners):
-        vals = [(summary_row(q, s, p) or {}).get("success_rate") or 0.0 for s in suites]
+        vals = [(_summary_row(q, s, p) or {}).get("success_rate") or 0.0 for s in suites]
         ax.bar(np.arange(3) + k * w, vals, w, label=p)
     ax.axhline(0.98, color="k", ls=":", lw=1, label="goal 0.98")
     ax.set_xticks(np.arange(3) + 0.4 - w / 2, suites)

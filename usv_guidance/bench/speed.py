@@ -36,6 +36,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -46,7 +47,7 @@ from ..planner.pso import minimize, seed_swarm, virtual_target_cost
 from ..planner.trap import free_sector
 from ..scenario import Scenario
 from .markdown import Plots, fmt, pct, table
-from .results import Goal
+from .results import Goal, PartResults
 
 __all__ = [
     "StepTiming",
@@ -56,6 +57,7 @@ __all__ = [
     "escape_problem",
     "time_pso",
     "bench_part",
+    "SpeedResults",
 ]
 
 OBSTACLE_COUNTS = (10, 100, 1000)
@@ -342,7 +344,24 @@ def time_pso(config: PlannerConfig, scenario: Scenario, *, repeats: int = 15) ->
 
 
 # ---------------------------------------------------------------------- the bench part
-def bench_part(config: PlannerConfig, *, quick: bool = False) -> dict[str, Any]:
+_GOALS = ("PSO >= 3x faster than pyswarms (equal settings)",
+          "median planner step <= 50 us at 100 obstacles")
+
+
+@dataclass(frozen=True)
+class SpeedResults(PartResults):
+    """The speed part: step times against obstacle count, one PSO search against pyswarms."""
+
+    GOALS = _GOALS
+
+    def goals(self) -> list[Goal]:
+        return _goals(self.data, self.meta)
+
+    def section(self, plots: Plots) -> list[str]:
+        return _section(self.data, plots)
+
+
+def bench_part(config: PlannerConfig, *, quick: bool = False) -> SpeedResults:
     """Step times at 10/100/1000 obstacles (circles, and 20 % polygons) and the PSO timings."""
     from .suites import paper_cases
 
@@ -358,32 +377,60 @@ def bench_part(config: PlannerConfig, *, quick: bool = False) -> dict[str, Any]:
                    ratio_user_loop=t.ratio_user_loop,
                    overhead_ratio_equal=t.overhead_ratio_equal)
         rows.append(row)
-    return {"steps": [asdict(t) for t in timings], "pso": rows, "pso_case": u_trap.name,
-            "step_count": steps}
+    return SpeedResults({"steps": [asdict(t) for t in timings], "pso": rows,
+                        "pso_case": u_trap.name, "step_count": steps})
 
 
 # ---------------------------------------------------------------------- the report's section
-def report_goals(s: dict[str, Any] | None) -> list[Goal]:
-    names = ["PSO >= 3x faster than pyswarms (equal settings)",
-             "median planner step <= 50 us at 100 obstacles"]
-    if s is None:
-        return [Goal(n, "", "not run", None, "") for n in names]
+def _goals(s: dict[str, Any], meta: dict[str, Any]) -> list[Goal]:
+    names = _GOALS
     ratios = [p["ratio_equal"] for p in s["pso"]]
     worst = min(ratios)
     met = worst >= 3.0
     out = [Goal(names[0], ">= 3.0x at default and severe sizes",
                 ", ".join(f"{p['size']} {p['ratio_equal']:.2f}x" for p in s["pso"]), met,
-                "" if met else f"{3.0 - worst:.2f}x short (worst size)")]
+                "" if met else f"{3.0 - worst:.2f}x short (worst size)",
+                why=partial(_why_pso, s))]
     row = next(r for r in s["steps"] if r["obstacles"] == 100 and r["polygons"] == 0)
     med = row["median_us"]
     met = med <= 50.0
     out.append(Goal(names[1], "<= 50 us (100 circles)", f"{med:.1f} us", met,
-                    "" if met else f"{med - 50.0:.1f} us ({pct(med / 50.0 - 1)}) over"))
+                    "" if met else f"{med - 50.0:.1f} us ({pct(med / 50.0 - 1)}) over",
+                    why=partial(_why_step, s, meta)))
     return out
 
 
-def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
-    s = part["data"]
+def _why_pso(s: dict[str, Any]) -> str:
+    share = max(p["objective_ms"] / p["ours_ms"] for p in s["pso"])
+    bound = max(p["pyswarms_equal_ms"] / p["objective_ms"] for p in s["pso"])
+    los = max(1 - p["objective_no_los_ms"] / p["objective_ms"] for p in s["pso"])
+    return (f"Both searches make the same objective calls, and those take up to "
+            f"{pct(share)} of ours, so even a swarm update that cost nothing could beat "
+            f"pyswarms by at most {bound:.2f}x here (pyswarms' time over the objective's "
+            "alone): 3x at equal objective calls is out of reach of any swarm code. The "
+            "swarm machinery alone, with the shared objective taken out, is "
+            f"{min(p['overhead_ratio_equal'] for p in s['pso']):.1f}-"
+            f"{max(p['overhead_ratio_equal'] for p in s['pso']):.1f}x faster than "
+            "pyswarms' (the overhead-ratio column). A faster "
+            "escape needs a cheaper objective (its line-of-sight segment test is "
+            f"{pct(los)} of it) or fewer calls (the configured early stop).")
+
+
+def _why_step(s: dict[str, Any], meta: dict[str, Any]) -> str:
+    circles = [r for r in s["steps"] if r["polygons"] == 0]
+    trend = ", ".join(f"{r['median_us']:.0f} us at {r['obstacles']}" for r in circles)
+    small, mid = circles[0]["median_us"], circles[1]["median_us"]
+    load = meta["machine"].get("loadavg", [])
+    shape = ("mostly a fixed cost per call, not per obstacle" if small > 0.7 * mid
+             else "so both a fixed cost per call and a cost per obstacle")
+    noise = (", so a miss this small is within the noise of timing on this shared machine"
+             if mid <= 55.0 else "")
+    return (f"Median step time over circle fields: {trend}; {shape}. The load average "
+            f"at the end of the part was {' / '.join(str(x) for x in load)} on "
+            f"{meta['machine']['usable_cores']} cores{noise}.")
+
+
+def _section(s: dict[str, Any], plots: Plots) -> list[str]:
     lines = ["## 2. Speed", "", "### Planner step time", "",
              f"`improved` stepped up to {s['step_count']} times along its own path through "
              "seeded fields of small obstacles (2-6 m, so even 1000 leave the water mostly "

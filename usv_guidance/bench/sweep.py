@@ -29,11 +29,13 @@ from ..scenario import Scenario
 from ..schema import replace_nested
 from .markdown import Plots, fmt, pct, table
 from .quality import CaseResult, Job, clearance_for, evaluate, optimal_lengths
+from .results import PartResults
 from .runner import Mapper
 
 __all__ = [
     "AXES", "SweepPoint", "SweepRow", "grid", "apply_point", "run_sweep", "sweep_suite",
-    "bench_part", "OPTIONS", "OptionRow", "apply_option", "option_suites", "run_options",
+    "bench_part", "SweepResults", "option_verdicts", "OPTIONS", "OptionRow", "apply_option",
+    "option_suites", "run_options",
 ]
 
 # Multipliers of the default for each axis (1.0 is the default itself).
@@ -159,17 +161,17 @@ def sweep_suite(quick: bool = False) -> list[Scenario]:
 
 
 def bench_part(config: PlannerConfig, *, quick: bool = False, mapper: Mapper = map,
-               planner: str = "improved") -> dict[str, Any]:
+               planner: str = "improved") -> SweepResults:
     """The sensitivity section of the report, with the on/off options' table."""
     scs = sweep_suite(quick)
     rows, _ = run_sweep(config, scs, planner=planner, axes=QUICK_AXES if quick else AXES,
                         mapper=mapper)
     families = option_suites(quick, config=config)
     options = run_options(config, families, planner=planner, mapper=mapper)
-    return {"planner": planner, "scenarios": [s.name for s in scs],
-            "rows": [asdict(r) for r in rows],
-            "option_families": {k: len(v) for k, v in families.items()},
-            "options": [asdict(r) for r in options]}
+    return SweepResults({"planner": planner, "scenarios": [s.name for s in scs],
+                         "rows": [asdict(r) for r in rows],
+                         "option_families": {k: len(v) for k, v in families.items()},
+                         "options": [asdict(r) for r in options]})
 
 
 # ---------------------------------------------------------------------- on/off options
@@ -278,8 +280,15 @@ _AXIS_TITLES = {"k_att": "K_att (attraction gain)", "k_rep": "K_rep (improved re
                 "pso_size": "PSO size (particles x iterations, normal / severe)"}
 
 
-def report_section(part: dict[str, Any], plots: Plots) -> list[str]:
-    w = part["data"]
+@dataclass(frozen=True)
+class SweepResults(PartResults):
+    """The sweep part: one axis at a time, and the on/off options."""
+
+    def section(self, plots: Plots) -> list[str]:
+        return _section(self.data, plots)
+
+
+def _section(w: dict[str, Any], plots: Plots) -> list[str]:
     lines = ["## 4. Parameter sensitivity", "",
              f"`{w['planner']}` over {len(w['scenarios'])} cases (the quick trap set and the "
              "first random fields), one axis at a time with the others at their defaults; "

@@ -26,14 +26,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ..bench.parts import PARTS, RunOptions
 from ..config import load_config
 from ..errors import ConfigError
 from ..planner.apf import PLANNERS
 
 __all__ = ["register", "main"]
 
-_PARTS = ("quality", "speed", "closed-loop", "sweep", "encounters", "map-scale", "assist",
-          "coastline")
 _REPO = Path(__file__).resolve().parents[2]
 
 
@@ -45,8 +44,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "sensitivity and encounters with other vessels, and write a markdown report with "
         "plots.",
     )
-    p.add_argument("--suite", nargs="+", choices=(*_PARTS, "all", "fidelity"), default=["all"],
-                   metavar="PART", help=f"parts to run: {', '.join(_PARTS)} or all (default); "
+    p.add_argument("--suite", nargs="+", choices=(*PARTS, "all", "fidelity"), default=["all"],
+                   metavar="PART", help=f"parts to run: {', '.join(PARTS)} or all (default); "
                    "fidelity alone: mock against real ArduPilot SITL (docs/fidelity.md)")
     p.add_argument("--out", type=Path, default=Path("docs/benchmarks.md"),
                    help="report file (default docs/benchmarks.md); data and plots go in "
@@ -80,7 +79,7 @@ def main(args: argparse.Namespace) -> int:
     from ..bench import report
     from ..bench.runner import executor
 
-    parts = list(_PARTS) if "all" in args.suite else list(dict.fromkeys(args.suite))
+    parts = list(PARTS) if "all" in args.suite else list(dict.fromkeys(args.suite))
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
     for p in planners:
         if p not in PLANNERS:
@@ -104,12 +103,15 @@ def main(args: argparse.Namespace) -> int:
     if args.render_only:
         parts = []
     with pool as mapper:
+        options = RunOptions(config, quick=args.quick, mapper=mapper, planners=planners,
+                             sitl=args.sitl, workers=args.workers, repo=_REPO,
+                             progress=lambda s: print(f"  flying {s}", flush=True))
         for part in parts:
             started = time.time()
             print(f"bench: {part}{' (quick)' if args.quick else ''} ...", flush=True)
-            data = _run_part(part, config, args, mapper, planners)
+            result = PARTS[part].run(options)
             meta = report.part_meta(part, command, started, args.quick, _REPO)
-            report.save_part(bench_dir, part, data, meta)
+            report.save_part(bench_dir, part, result.data, meta)
             print(f"bench: {part} done in {meta['duration_s']:.0f} s", flush=True)
     out = report.write_report(args.out, bench_dir)
     print(f"bench: wrote {out}")
@@ -117,36 +119,6 @@ def main(args: argparse.Namespace) -> int:
         status = "not measured" if g.met is None else ("met" if g.met else f"MISSED ({g.gap})")
         print(f"  {g.name}: {g.measured} -> {status}")
     return 0
-
-
-def _run_part(part: str, config: Any, args: argparse.Namespace, mapper: Any,
-              planners: list[str]) -> dict[str, Any]:
-    if part == "quality":
-        from ..bench import quality
-        return quality.bench_part(config.planner, quick=args.quick, mapper=mapper,
-                                  planners=planners)
-    if part == "speed":
-        from ..bench import speed
-        return speed.bench_part(config.planner, quick=args.quick)
-    if part == "sweep":
-        from ..bench import sweep
-        return sweep.bench_part(config.planner, quick=args.quick, mapper=mapper)
-    if part == "encounters":
-        from ..bench import encounters
-        return encounters.bench_part(config, quick=args.quick)
-    if part == "map-scale":
-        from ..bench import map_scale
-        return map_scale.bench_part(quick=args.quick, repo=_REPO)
-    if part == "assist":
-        from ..bench import assist
-        return assist.bench_part(config, quick=args.quick, sitl=args.sitl,
-                                 progress=lambda s: print(f"  flying {s}", flush=True))
-    if part == "coastline":
-        from ..bench import coastline
-        return coastline.bench_part(config.planner, quick=args.quick, workers=args.workers)
-    from ..bench import closed_loop
-    return closed_loop.bench_part(config, quick=args.quick, sitl=args.sitl,
-                                  progress=lambda s: print(f"  flying {s}", flush=True))
 
 
 def _fidelity(args: argparse.Namespace) -> int:
