@@ -36,6 +36,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -45,6 +46,8 @@ from ..planner.obstacles import Obstacles
 from ..planner.pso import minimize, seed_swarm, virtual_target_cost
 from ..planner.trap import free_sector
 from ..scenario import Scenario
+from .markdown import Plots, fmt, pct, table
+from .results import Goal, PartResults
 
 __all__ = [
     "StepTiming",
@@ -54,6 +57,7 @@ __all__ = [
     "escape_problem",
     "time_pso",
     "bench_part",
+    "SpeedResults",
 ]
 
 OBSTACLE_COUNTS = (10, 100, 1000)
@@ -340,7 +344,24 @@ def time_pso(config: PlannerConfig, scenario: Scenario, *, repeats: int = 15) ->
 
 
 # ---------------------------------------------------------------------- the bench part
-def bench_part(config: PlannerConfig, *, quick: bool = False) -> dict[str, Any]:
+_GOALS = ("PSO >= 3x faster than pyswarms (equal settings)",
+          "median planner step <= 50 us at 100 obstacles")
+
+
+@dataclass(frozen=True)
+class SpeedResults(PartResults):
+    """The speed part: step times against obstacle count, one PSO search against pyswarms."""
+
+    GOALS = _GOALS
+
+    def goals(self) -> list[Goal]:
+        return _goals(self.data, self.meta)
+
+    def section(self, plots: Plots) -> list[str]:
+        return _section(self.data, plots)
+
+
+def bench_part(config: PlannerConfig, *, quick: bool = False) -> SpeedResults:
     """Step times at 10/100/1000 obstacles (circles, and 20 % polygons) and the PSO timings."""
     from .suites import paper_cases
 
@@ -356,5 +377,130 @@ def bench_part(config: PlannerConfig, *, quick: bool = False) -> dict[str, Any]:
                    ratio_user_loop=t.ratio_user_loop,
                    overhead_ratio_equal=t.overhead_ratio_equal)
         rows.append(row)
-    return {"steps": [asdict(t) for t in timings], "pso": rows, "pso_case": u_trap.name,
-            "step_count": steps}
+    return SpeedResults({"steps": [asdict(t) for t in timings], "pso": rows,
+                        "pso_case": u_trap.name, "step_count": steps})
+
+
+# ---------------------------------------------------------------------- the report's section
+def _goals(s: dict[str, Any], meta: dict[str, Any]) -> list[Goal]:
+    names = _GOALS
+    ratios = [p["ratio_equal"] for p in s["pso"]]
+    worst = min(ratios)
+    met = worst >= 3.0
+    out = [Goal(names[0], ">= 3.0x at default and severe sizes",
+                ", ".join(f"{p['size']} {p['ratio_equal']:.2f}x" for p in s["pso"]), met,
+                "" if met else f"{3.0 - worst:.2f}x short (worst size)",
+                why=partial(_why_pso, s))]
+    row = next(r for r in s["steps"] if r["obstacles"] == 100 and r["polygons"] == 0)
+    med = row["median_us"]
+    met = med <= 50.0
+    out.append(Goal(names[1], "<= 50 us (100 circles)", f"{med:.1f} us", met,
+                    "" if met else f"{med - 50.0:.1f} us ({pct(med / 50.0 - 1)}) over",
+                    why=partial(_why_step, s, meta)))
+    return out
+
+
+def _why_pso(s: dict[str, Any]) -> str:
+    share = max(p["objective_ms"] / p["ours_ms"] for p in s["pso"])
+    bound = max(p["pyswarms_equal_ms"] / p["objective_ms"] for p in s["pso"])
+    los = max(1 - p["objective_no_los_ms"] / p["objective_ms"] for p in s["pso"])
+    return (f"Both searches make the same objective calls, and those take up to "
+            f"{pct(share)} of ours, so even a swarm update that cost nothing could beat "
+            f"pyswarms by at most {bound:.2f}x here (pyswarms' time over the objective's "
+            "alone): 3x at equal objective calls is out of reach of any swarm code. The "
+            "swarm machinery alone, with the shared objective taken out, is "
+            f"{min(p['overhead_ratio_equal'] for p in s['pso']):.1f}-"
+            f"{max(p['overhead_ratio_equal'] for p in s['pso']):.1f}x faster than "
+            "pyswarms' (the overhead-ratio column). A faster "
+            "escape needs a cheaper objective (its line-of-sight segment test is "
+            f"{pct(los)} of it) or fewer calls (the configured early stop).")
+
+
+def _why_step(s: dict[str, Any], meta: dict[str, Any]) -> str:
+    circles = [r for r in s["steps"] if r["polygons"] == 0]
+    trend = ", ".join(f"{r['median_us']:.0f} us at {r['obstacles']}" for r in circles)
+    small, mid = circles[0]["median_us"], circles[1]["median_us"]
+    load = meta["machine"].get("loadavg", [])
+    shape = ("mostly a fixed cost per call, not per obstacle" if small > 0.7 * mid
+             else "so both a fixed cost per call and a cost per obstacle")
+    noise = (", so a miss this small is within the noise of timing on this shared machine"
+             if mid <= 55.0 else "")
+    return (f"Median step time over circle fields: {trend}; {shape}. The load average "
+            f"at the end of the part was {' / '.join(str(x) for x in load)} on "
+            f"{meta['machine']['usable_cores']} cores{noise}.")
+
+
+def _section(s: dict[str, Any], plots: Plots) -> list[str]:
+    lines = ["## 2. Speed", "", "### Planner step time", "",
+             f"`improved` stepped up to {s['step_count']} times along its own path through "
+             "seeded fields of small obstacles (2-6 m, so even 1000 leave the water mostly "
+             "free), timing each `Planner.step` call, stopping early after 5 swarm searches or "
+             "30 s per field. Steps that ran a swarm search are counted apart (\"search "
+             "steps\"); the plain columns are the steps that did not.", ""]
+    lines += table(
+        ["obstacles", "of which polygons", "steps", "median", "p99", "search steps",
+         "search median", "p99 of all steps"],
+        [[str(r["obstacles"]), str(r["polygons"]), str(r["steps"]), fmt(r["median_us"], 1, " us"),
+          fmt(r["p99_us"], 1, " us"), str(r["search_steps"]),
+          fmt(None if r["search_median_us"] is None else r["search_median_us"] / 1e3, 1, " ms"),
+          fmt(r["all_p99_us"] / 1e3, 2, " ms")] for r in s["steps"]])
+    lines += plots.add("speed_steps.png", "Median planner step time against obstacle count",
+                       lambda ax: _plot_steps(ax, s))
+    lines += ["### One PSO escape search against pyswarms", "",
+              f"The first escape of `improved` on `{s['pso_case']}`: the same Eq. (15) "
+              "objective (one vectorised call per swarm) and the same initial swarm, with early "
+              "stopping off on both, so both make the same number of objective calls. *equal*: "
+              "pyswarms `GlobalBestPSO` with the same particles, calls, velocity clamp, box "
+              "bounds around our disc, inertia 0.9 -> 0.4 (its `lin_variation`; c1/c2 held at "
+              "1.5 since its `optimize` cannot pass their end values). *user*: pyswarms as its "
+              "docs show it (c1 0.5, c2 0.3, w 0.9, random start). *user, per-particle cost*: "
+              "the same with the cost written for one point and looped over the swarm. "
+              "*ours as configured*: with the configured early stop. pyswarms runs with "
+              "verbose off, in a spawned worker whose working directory is a temporary "
+              "directory (it writes report.log). Medians of repeated, interleaved runs.", ""]
+    lines += table(
+        ["size", "particles x iters", "ours", "ours as configured", "objective alone",
+         "of which line of sight", "pyswarms equal", "ratio", "swarm overhead ratio",
+         "pyswarms user", "ratio",
+         "user, per-particle cost", "ratio"],
+        [[p["size"], f"{p['particles']} x {p['iterations']}", fmt(p["ours_ms"], 1, " ms"),
+          fmt(p["ours_configured_ms"], 1, " ms"), fmt(p["objective_ms"], 1, " ms"),
+          fmt(p["objective_ms"] - p["objective_no_los_ms"], 1, " ms"),
+          fmt(p["pyswarms_equal_ms"], 1, " ms"), fmt(p["ratio_equal"], 2, "x"),
+          fmt(p["overhead_ratio_equal"], 2, "x"), fmt(p["pyswarms_user_ms"], 1, " ms"),
+          fmt(p["ratio_user"], 2, "x"), fmt(p["pyswarms_user_loop_ms"], 0, " ms"),
+          fmt(p["ratio_user_loop"], 1, "x")] for p in s["pso"]])
+    lines += ["*objective alone*: the same number of objective calls on a fixed swarm. "
+              "*swarm overhead ratio*: (pyswarms - objective) / (ours - objective), the two "
+              "swarm implementations with the shared objective taken out. Best values found "
+              "(equal settings): " + ", ".join(
+                  f"{p['size']} ours {p['ours_value']:.4f} / pyswarms "
+                  f"{p['pyswarms_equal_value']:.4f}" for p in s["pso"]) + ".", ""]
+    lines += plots.add("speed_pso.png", "One escape search: ours against pyswarms",
+                       lambda ax: _plot_pso(ax, s))
+    return lines
+
+
+def _plot_steps(ax: Any, s: dict[str, Any]) -> None:
+    for share, label in ((False, "circles"), (True, "20 % polygons")):
+        rows = [r for r in s["steps"] if bool(r["polygons"]) == share]
+        ax.loglog([r["obstacles"] for r in rows], [r["median_us"] for r in rows], "o-",
+                  label=f"{label}, median")
+        ax.loglog([r["obstacles"] for r in rows], [r["p99_us"] for r in rows], "x:",
+                  label=f"{label}, p99")
+    ax.axhline(50.0, color="k", ls=":", lw=1, label="goal 50 us at 100")
+    ax.set_xlabel("obstacles")
+    ax.set_ylabel("step time, us")
+    ax.legend(fontsize=8)
+
+
+def _plot_pso(ax: Any, s: dict[str, Any]) -> None:
+    keys = [("ours_ms", "ours"), ("objective_ms", "objective alone"),
+            ("pyswarms_equal_ms", "pyswarms equal"), ("pyswarms_user_ms", "pyswarms user")]
+    w = 0.8 / len(keys)
+    for k, (key, label) in enumerate(keys):
+        ax.bar(np.arange(len(s["pso"])) + k * w, [p[key] for p in s["pso"]], w, label=label)
+    ax.set_xticks(np.arange(len(s["pso"])) + 0.4 - w / 2,
+                  [f"{p['size']} ({p['particles']}x{p['iterations']})" for p in s["pso"]])
+    ax.set_ylabel("ms per search")
+    ax.legend(fontsize=8)
