@@ -164,6 +164,10 @@ sim:
   start_heading_deg: null     # null: face the scenario's first goal at boot
   truth_rate_hz: 10.0         # truth track rows per sim second (contacts are checked every 50 Hz tick)
   sysid: 1                    # SYSID_THISMAV (ArduPilot default); --instance I adds I
+  tide_speed_m_s: 0.0         # SIM_TIDE_SPEED at boot, m/s, as on real SITL (any preset; settable by PARAM_SET);
+                              # applied only while armed, the speed loop holds speed over ground against it
+  tide_dir_deg: 0.0           # SIM_TIDE_DIR: the direction the tide comes FROM (0: from the north, flowing
+                              # south); realistic.current_dir_deg is the other way round (flows to)
   plant:                      # the motorboat hull, fitted to ArduPilot's motorboat SITL (docs/fidelity.md)
     tau_u_s: 0.6              # surge response time (1/natural frequency) of Rover's speed loop on
                               # the SITL motorboat: a 0 -> 2 m/s step peaks at 2.2 m/s after 2.2 s

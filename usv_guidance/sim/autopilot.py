@@ -52,7 +52,16 @@ from .arming import ArmingMixin
 from .auto import AutoMode
 from .commands import CommandsMixin
 from .config import SimConfig
-from .dynamics import DT_US, BoatState, Disturbances, LagBuffer, Plant, wrap_2pi
+from .dynamics import (
+    DT_US,
+    BoatState,
+    Disturbances,
+    LagBuffer,
+    Plant,
+    drift_ground_speed,
+    tide_velocity,
+    wrap_2pi,
+)
 from .failsafe import GCS_CHECK_TICKS, FailsafeMixin
 from .gcs import CRITICAL, INFO, GcsMixin
 from .guided import GuidedMixin, GuidedState
@@ -235,7 +244,12 @@ class Autopilot(GcsMixin, CommandsMixin, GuidedMixin, ModeMixin, FailsafeMixin, 
         u_cmd, r_cmd = self._run_mode(lim)
         prev = (self.plant.state.n, self.plant.state.e)
         self.dist.step()
-        self.plant.step(u_cmd, r_cmd, self.dist.cn, self.dist.ce)
+        tn, te = tide_velocity(self.params["SIM_TIDE_SPEED"], self.params["SIM_TIDE_DIR"],
+                               self.armed)
+        drift_n, drift_e = self.dist.cn + tn, self.dist.ce + te
+        if self.nav.speed_control:
+            u_cmd -= drift_ground_speed(drift_n, drift_e, self.plant.state.psi)
+        self.plant.step(u_cmd, r_cmd, drift_n, drift_e)
         self.t_us += DT_US
         self.tick += 1
         s = self.plant.state

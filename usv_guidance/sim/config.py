@@ -77,6 +77,8 @@ class SimConfig:
     )
     truth_rate_hz: float = _f(10.0, 0.0, 50.0, exclusive=True, help="truth track sample rate")
     sysid: int = field(default=1, metadata={"min": 1, "max": 254, "help": "SYSID_THISMAV"})
+    tide_speed_m_s: float = _f(0.0, 0.0, 10.0, help="SIM_TIDE_SPEED at boot (as real SITL)")
+    tide_dir_deg: float = _f(0.0, -360.0, 360.0, help="SIM_TIDE_DIR: where the tide comes FROM")
     plant: PlantConfig = field(default_factory=PlantConfig)
     realistic: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     autopilot: AutopilotConfig = field(default_factory=AutopilotConfig)

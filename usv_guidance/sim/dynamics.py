@@ -19,11 +19,39 @@ import numpy as np
 
 from .config import DisturbanceConfig, PlantConfig
 
-__all__ = ["BoatState", "Plant", "Disturbances", "wrap_pi", "wrap_2pi", "G", "DT_US"]
+__all__ = ["BoatState", "Plant", "Disturbances", "tide_velocity", "drift_ground_speed",
+           "wrap_pi", "wrap_2pi", "G",
+           "DT_US"]
 
 G = 9.80665
 DT_US = 20_000  # one 50 Hz tick of the autopilot and the plant
 _TWO_PI = 2.0 * math.pi
+
+
+def tide_velocity(speed_m_s: float, from_deg: float, armed: bool) -> tuple[float, float]:
+    """ArduPilot SITL's tide as a (north, east) ground velocity, m/s.
+
+    As ``Sailboat::update`` (libraries/SITL/SIM_Sailboat.cpp): ``-speed * (cos, sin)`` of
+    SIM_TIDE_DIR, the direction the tide comes from, added to the water-relative velocity only
+    while armed (a disarmed boat does not drift on real SITL either). ``Disturbances``'
+    ``current_dir_deg`` is the other convention, the direction the current flows to.
+    """
+    if not armed or speed_m_s == 0.0:
+        return 0.0, 0.0
+    d = math.radians(from_deg)
+    return -math.cos(d) * speed_m_s, -math.sin(d) * speed_m_s
+
+
+def drift_ground_speed(drift_n: float, drift_e: float, psi: float) -> float:
+    """The water's velocity along the heading: what Rover's speed loop makes up for.
+
+    AR_AttitudeControl::get_throttle_out_speed closes the loop on the AHRS forward speed, the
+    speed over ground along the heading, so a boat told 2 m/s makes 2 m/s over ground into a
+    head tide (its integrator settles within a second or two: real SITL runs speed_step in a
+    1 m/s head tide in 20.5 s, 20.7 s in still water). The plant's surge ``u`` is through the
+    water, so the mock subtracts this from the desired speed while its speed loop runs.
+    """
+    return drift_n * math.cos(psi) + drift_e * math.sin(psi)
 
 
 def wrap_pi(a: float) -> float:

@@ -149,6 +149,7 @@ class Navigator:
         self._at = (0.0, 0.0)
         self.psc = False
         self._speed_idle = True  # Rover's speed controller not running (see _speed)
+        self.speed_control = False  # u_des is a speed over ground to hold (not motors off)
         self.wp_active = False
         self.fast = False
         self._leg_from = (0.0, 0.0)
@@ -344,12 +345,14 @@ class Navigator:
         self.u_des = 0.0
         self.r_des = 0.0
         self._speed_idle = True
+        self.speed_control = False
 
     def _speed(self, target: float, est: Estimate, lim: NavLimits) -> None:
         """Mode::calc_throttle(): the desired speed slewed at ATC_ACCEL_MAX from the last one
         (AR_AttitudeControl::get_desired_speed_accel_limited), except when the speed controller
         has not run in the last 0.2 s: a boat stopped with a zero target is held by the stop
         controller instead, so the first target after a stop is taken whole."""
+        self.speed_control = True
         if self._speed_idle:
             self.u_des = target
         else:

@@ -76,6 +76,10 @@ def _defaults(cfg: SimConfig) -> dict[str, tuple[float, int]]:
         "PSC_POS_P": (0.2, REAL32),
         "PSC_VEL_P": (1.0, REAL32),
         "STICK_MIXING": (0, INT8),
+        # The simulator's tide (libraries/SITL/SITL.cpp), set over MAVLink as on real SITL:
+        # speed m/s and the direction it comes FROM, applied only while armed (sim/dynamics.py).
+        "SIM_TIDE_SPEED": (cfg.tide_speed_m_s, REAL32),
+        "SIM_TIDE_DIR": (cfg.tide_dir_deg, REAL32),
     }
     for i in range(N_SERIAL_STREAM_SETS):
         for group in _STREAM_GROUPS:
