@@ -50,7 +50,7 @@ def test_calibrated_mock_overshoots_a_speed_step_and_takes_a_goto_at_real_pace()
 
 @pytest.mark.sitl
 @pytest.mark.timeout(300)
-@pytest.mark.parametrize("name", ["speed_step", "astern"])
+@pytest.mark.parametrize("name", ["speed_step", "astern", "goto_100_tide_1"])
 def test_mock_agrees_with_real_sitl(name, real_sitl):
     """Loose bounds (5 %, 3 m) so a loaded machine does not flake; docs/fidelity.md has the
     figures (within 3 % and 2 m)."""
@@ -85,3 +85,17 @@ def test_mock_flown_by_the_real_runs_setpoints_keeps_to_the_real_track():
     row = f.compare(f.OPEN, mock, f.Track.from_json(saved["real"][f.MISSION]))
     assert row["judged_by"] == "time"
     assert abs(row["diff_pct"]) <= 3.0 and row["rms_time_m"] <= 2.0
+
+
+@pytest.mark.parametrize("name", ["goto_100_tide", "goto_100_tide_1", "turn_90_tide"])
+def test_mock_in_a_tide_keeps_to_the_real_track(name):
+    """SIM_TIDE set over MAVLink on the mock, against the real SITL's track in the same tide
+    saved in docs/fidelity/ (the mock whose speed loop ran through the water missed by
+    9-113 %; a mock without SIM_TIDE refuses the parameter and the flight times out)."""
+    import json
+
+    saved = json.loads((f._REPO / "docs" / "fidelity" / "results.json").read_text())
+    m = f.MANOEUVRES[name]
+    row = f.compare(name, f.fly_mock(m), f.Track.from_json(saved["real"][name]))
+    assert row["mock_s"] is not None
+    assert abs(row["diff_pct"]) <= 3.0 and row["rms_time_m"] <= 2.5

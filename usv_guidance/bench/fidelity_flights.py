@@ -37,6 +37,7 @@ _VEL_ONLY = 0x0DE7  # SET_POSITION_TARGET type_mask: vx, vy used (position, acce
 _POS_ONLY = 0x0DFC  # position x, y, z used
 _SIMSTATE = 164
 _ARMED = 0x80  # MAV_MODE_FLAG_SAFETY_ARMED
+_REAL32 = 9  # MAV_PARAM_TYPE_REAL32
 
 
 # ---------------------------------------------------------------------------------- the driver
@@ -102,6 +103,19 @@ class _Link:
             while self.sim_s < next_try and time.monotonic() < wall_end:
                 self.pump()
 
+    def tide(self, speed_m_s: float, from_deg: float, timeout_s: float = 10.0) -> None:
+        """SIM_TIDE_SPEED / SIM_TIDE_DIR set and echoed back (the same on real SITL and mock)."""
+        for name, value in (("SIM_TIDE_SPEED", speed_m_s), ("SIM_TIDE_DIR", from_deg)):
+            end = time.monotonic() + timeout_s
+            while True:
+                self.c.mav.param_set_send(1, 1, name.encode(), value, _REAL32)
+                echo = self.c.recv_match(type="PARAM_VALUE", blocking=True, timeout=1.0)
+                if (echo is not None and echo.param_id == name
+                        and abs(echo.param_value - value) < 1e-4):
+                    break
+                if time.monotonic() > end:
+                    raise TimeoutError(f"{name} {value} was not accepted")
+
     def send(self, step: Step, start: tuple[float, float]) -> None:
         """A step of a script; positions are relative to ``start`` (the EKF frame's position
         at the first command: real SITL's EKF origin is where the boat was at its GPS fix)."""
@@ -118,7 +132,10 @@ class _Link:
 
 
 def run_script(link: _Link, m: Manoeuvre, speedup: float) -> float:
-    """Arm, fly ``m.script`` in sim time, disarm; the sim time of the first command."""
+    """Set the tide, arm, fly ``m.script`` in sim time, disarm; the sim time of the first
+    command."""
+    link.c.wait_heartbeat(timeout=30)
+    link.tide(*m.tide)
     link.arm_guided()
     t0, start = link.sim_s, link.local
     sent: set[int] = set()

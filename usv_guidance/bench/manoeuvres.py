@@ -61,6 +61,9 @@ class Manoeuvre:
     duration_s: float
     done: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (t, [n, e]) -> bool: end reached
     resample: str = "time"  # how the track difference is judged: "time" or "arc"
+    # SIM_TIDE_SPEED (m/s) and SIM_TIDE_DIR (deg, where it comes FROM), set over MAVLink on
+    # both autopilots before arming: the same parameters, so the same water if the mock is right
+    tide: tuple[float, float] = (0.0, 0.0)
 
 
 def _within(n: float, e: float, r: float,
@@ -84,6 +87,18 @@ MANOEUVRES: dict[str, Manoeuvre] = {m.name: m for m in (
     Manoeuvre("astern", "target astern (north at 2 m/s, then back to 3 m east of the start)",
               (("vel", 0.0, 20.0, 2.0, 0.0), ("pos", 20.0, 0.0, 3.0)), 80.0,
               _within(0.0, 3.0, 2.0, after_s=20.0)),
+    # In a tide (issue 19): the water moving under both boats, the same commands
+    Manoeuvre("speed_step_tide", "speed step 0 -> 2 m/s north into a 1.0 m/s tide from the north",
+              (("vel", 0.0, 60.0, 2.0, 0.0),), 60.0, lambda t, ne: ne[:, 0] >= 40.0,
+              tide=(1.0, 0.0)),
+    Manoeuvre("goto_100_tide", "100 m goto north across a 0.5 m/s tide from the east",
+              (("pos", 0.0, 100.0, 0.0),), 90.0, _within(100.0, 0.0, 2.0), tide=(0.5, 90.0)),
+    Manoeuvre("goto_100_tide_1", "100 m goto north across a 1.0 m/s tide from the west",
+              (("pos", 0.0, 100.0, 0.0),), 100.0, _within(100.0, 0.0, 2.0),
+              tide=(1.0, 270.0)),
+    Manoeuvre("turn_90_tide", "90 degree turn at 2 m/s (north, then east) in a 0.5 m/s tide "
+              "from the south-east", (("vel", 0.0, 20.0, 2.0, 0.0), ("vel", 20.0, 50.0, 0.0, 2.0)),
+              50.0, lambda t, ne: ne[:, 1] >= 30.0, tide=(0.5, 135.0)),
 )}
 MISSION = "u_trap"
 # The same mission judged on the water alone: the setpoints the service sent to real SITL,
