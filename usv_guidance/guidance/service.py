@@ -48,22 +48,19 @@ import asyncio
 import logging
 import math
 import time
-from collections import deque
 from collections.abc import AsyncIterator, Awaitable, Callable, Iterable, Sequence
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..errors import CommandRejected, ConfigError, UsvGuidanceError
 from ..mavlink.codec import mavlink
-from ..planner.apf import PLANNERS, make_planner
+from ..planner.apf import make_planner
 from ..planner.fence import Fence
 from ..planner.obstacles import Obstacles
 from ..scenario.charts import chart_land
 from ..scenario.mission import Mission, fence_from_items, goals_from_items
-from ..schema import bounded as _f  # short names: ServiceConfig's fields are mostly these
-from ..schema import bounded as _i
 from . import supervisor as sv
 from .assist import AssistRules
 from .assisting import assist_mission
@@ -71,6 +68,8 @@ from .backends.base import Setpoint, VehicleBackend, bearing_deg
 from .events import Event, EventLog, json_safe, obstacle_shapes
 from .pacing import StepPacer
 from .readiness import arm_backoff, readiness
+from .report import LoopTimings, RunReport
+from .service_config import ServiceConfig
 from .setpoint import geofence, make_setpoint, pace, safe_carrot
 from .traffic import Traffic, announce
 from .vehicle import Clock, RoverMode, VehicleState
@@ -78,116 +77,6 @@ from .vehicle import Clock, RoverMode, VehicleState
 __all__ = ["ServiceConfig", "GuidanceService", "RunReport", "LoopTimings", "Event", "safe_carrot"]
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class ServiceConfig:
-    """The ``service:`` section of the config (comments on each key in configs/default.yaml)."""
-
-    autopilot_sysid: int = _i(1, 1, 255, "the autopilot's MAV_SYSID")
-    autopilot_compid: int = _i(1, 1, 255, "the autopilot's component (1 = AUTOPILOT1)")
-    source_sysid: int = _i(1, 1, 255, "our system id (a companion shares the vehicle's)")
-    source_compid: int = _i(191, 1, 255, "MAV_COMP_ID_ONBOARD_COMPUTER")
-    planner: str = field(default="improved", metadata={"choices": PLANNERS})
-    clock: Literal["autopilot", "wall"] = "autopilot"
-    heartbeat_rate_hz: float = _f(1.0, 0.1, 10.0)
-    telemetry_rate_hz: float = _f(10.0, 0.5, 50.0)
-    setpoint_rate_hz: float = _f(5.0, 1.0, 50.0)
-    setpoint_frame: Literal["local_ned", "global_int"] = "local_ned"
-    setpoint_mode: Literal["position", "velocity"] = "position"
-    lookahead_m: float = _f(8.0, 0.5, 500.0)
-    cruise_speed_m_s: float = _f(2.0, 0.1, 20.0, exclusive=True)
-    max_speed_m_s: float = _f(3.0, 0.1, 20.0, exclusive=True)
-    obstacle_margin_m: float = _f(3.0, 0.0, 100.0)
-    assist_margin_m: float = _f(5.0, 0.0, 100.0, help="AUTO-assist takes over below this")
-    assist_lookahead_m: float = _f(15.0, 1.0, 5000.0)  # as AssistRules and default.yaml
-    assist_lookahead_s: float = _f(7.0, 0.0, 3600.0)
-    slow_zone_m: float = _f(15.0, 0.0, 1000.0, exclusive=True)
-    min_speed_m_s: float = _f(0.75, 0.1, 20.0, exclusive=True)
-    geofence_radius_m: float = _f(0.0, 0.0, 100000.0, help="0 = off; around the EKF origin")
-    geofence_polygon_ned: tuple[tuple[float, float], ...] = ()
-    use_autopilot_fence: bool = True
-    charts: tuple[str, ...] = ()  # land charts (GeoJSON/.shp), placed about the EKF origin
-    chart_margin_m: float = _f(3000.0, 0.0, 100000.0, help="clip charts to boat+goals grown by")
-    stale_timeout_s: float = _f(2.0, 0.1, 60.0, exclusive=True)
-    connect_timeout_s: float = _f(30.0, 0.1, 3600.0, exclusive=True)
-    command_timeout_s: float = _f(1.0, 0.05, 30.0, exclusive=True)
-    command_retries: int = _i(5, 1, 20)
-    ready_timeout_s: float = _f(0.0, 0.0, 86400.0, help="0 = wait for GUIDED+armed forever")
-    readiness_timeout_s: float = _f(
-        120.0, 0.0, 86400.0,
-        help="how long a just-booted autopilot may take to set GUIDED and arm; 0 = forever")
-    leg_no_progress_s: float = _f(
-        1200.0, 0.0, 86400.0,
-        help="a leg fails after this much autopilot time without a new closest approach to its "
-             "goal; 0 = never")
-    resume_on_guided: bool = False
-    resume_after_stale_hold: bool = True
-    start_on_guided: bool = True
-    end_action: Literal["hold", "loiter"] = "hold"
-    exit_action: Literal["hold", "none"] = "hold"
-    shutdown_timeout_s: float = _f(5.0, 0.1, 120.0, exclusive=True)
-    statustext: bool = True
-    named_value_float: bool = True
-    fsync_events: bool = False
-    tlog: bool = True
-    signing_key_file: str = ""
-    signing_required: bool = False
-
-    def __post_init__(self) -> None:
-        poly = self.geofence_polygon_ned
-        if poly and len(poly) < 3:
-            raise ValueError(f"geofence_polygon_ned: expected at least 3 vertices, got {len(poly)}")
-        if self.max_speed_m_s < self.cruise_speed_m_s:
-            raise ValueError(
-                f"cruise_speed_m_s {self.cruise_speed_m_s} exceeds max_speed_m_s "
-                f"{self.max_speed_m_s}"
-            )
-
-
-@dataclass
-class RunReport:
-    """How a run ended. outcome: "reached" (every leg), "aborted" (a pilot took over, or a
-    safety stop that did not clear), "stopped" (request_stop), "failed" (link or autopilot)."""
-
-    outcome: str = "failed"
-    reason: str = ""
-    legs: int = 0
-    legs_reached: int = 0
-    setpoints_sent: int = 0
-    traps: int = 0  # trap detections (each starts an escape)
-    escapes: int = 0  # escapes ended, whatever their outcome (as ``plan`` counts them)
-    events: list[dict[str, Any]] = field(default_factory=list)
-    records: int = 0
-    duration_s: float = 0.0
-    last_setpoint_time: float | None = None
-    counters: dict[str, int] = field(default_factory=dict)
-    assist: dict[str, Any] = field(default_factory=dict)  # AUTO-assist's figures
-
-    @property
-    def reached(self) -> bool:
-        return self.outcome == "reached"
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dict(self.__dict__)
-        d["reached"] = self.reached
-        return json_safe(d)
-
-    def since(self, mark: RunReport) -> RunReport:
-        """This report's outcome with the counts gathered after ``mark`` (a :meth:`snapshot`):
-        one mission's share of a connection's running totals."""
-        return RunReport(
-            outcome=self.outcome, reason=self.reason, legs=self.legs,
-            legs_reached=self.legs_reached,
-            setpoints_sent=self.setpoints_sent - mark.setpoints_sent,
-            traps=self.traps - mark.traps, escapes=self.escapes - mark.escapes,
-            events=self.events[len(mark.events):], records=self.records - mark.records,
-            duration_s=self.duration_s, last_setpoint_time=self.last_setpoint_time,
-            counters=dict(self.counters), assist=dict(self.assist))
-
-    def snapshot(self) -> RunReport:
-        return RunReport(setpoints_sent=self.setpoints_sent, traps=self.traps,
-                         escapes=self.escapes, events=list(self.events), records=self.records)
 
 
 # While the EKF origin is awaited, GPS_GLOBAL_ORIGIN is asked for again this often (s).
@@ -199,35 +88,6 @@ class _Stopped(Exception):
     """Internal: request_stop ended a wait."""
 
 
-@dataclass
-class LoopTimings:
-    """The service's own loop latency, in wall milliseconds (the closed-loop bench reads it).
-
-    ``plan_ms``: from the position message that triggered a planner step to the setpoint built
-    from it; ``send_ms``: from that setpoint built to its first send. Bounded, newest kept.
-    """
-
-    plan_ms: deque[float] = field(default_factory=lambda: deque(maxlen=_TIMINGS_KEPT))
-    send_ms: deque[float] = field(default_factory=lambda: deque(maxlen=_TIMINGS_KEPT))
-    _position_at: float = math.nan
-    _built_at: float | None = None
-
-    def position(self) -> None:
-        self._position_at = time.perf_counter()
-
-    def planned(self, sp: Setpoint | None) -> None:
-        if sp is None or math.isnan(self._position_at):
-            return
-        self._built_at = time.perf_counter()
-        self.plan_ms.append(1e3 * (self._built_at - self._position_at))
-
-    def sent(self) -> None:
-        if self._built_at is not None:
-            self.send_ms.append(1e3 * (time.perf_counter() - self._built_at))
-            self._built_at = None
-
-
-_TIMINGS_KEPT = 100_000
 # A commanded mode must show on a heartbeat within this (service clock: ~3 heartbeats at 1 Hz).
 _MODE_CONFIRM_S = 3.0
 # An arm counts once its heartbeats show it lasting this long (autopilot time): under load real
