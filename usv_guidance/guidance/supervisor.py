@@ -7,6 +7,10 @@ setpoint tick, a reboot, a mission starting, completing or asked to stop, a mode
 result) and carries out what it returns: stream on/off, command a mode, write a record, say a
 STATUSTEXT, end the mission with an outcome.
 
+The run's outcome is written only from here: :class:`EndMission` when a mission ends, and
+:class:`Outcome` when nothing is being flown (a flight begins, fails before it flies, or the
+connection ends: ``FlightBegun``, ``FlightFailed``, ``ConnectionEnded``).
+
 Phases (the state's ``phase``):
 
 * ``IDLE``: no mission; setpoints never go out. Every mode change not asked for is a pilot's.
@@ -63,10 +67,12 @@ __all__ = [
     # inputs
     "ModeSeen", "ModeRequested", "ModeResult", "Tick", "Rebooted", "ArmedSeen",
     "MissionStarted", "MissionCompleted", "StopRequested", "Faulted",
-    "AssistStarted", "TakeOver", "HandedBack",
+    "AssistStarted", "TakeOver", "HandedBack", "FlightBegun", "FlightFailed", "ConnectionEnded",
     # actions
-    "Stream", "CommandMode", "Record", "Say", "EndMission",
+    "Stream", "CommandMode", "Record", "Say", "EndMission", "Outcome",
 ]
+
+OutcomeName = Literal["reached", "aborted", "stopped", "failed"]
 
 # Rover custom modes the rules command (vehicle.RoverMode; repeated here to stay import-free).
 HOLD, LOITER, AUTO, GUIDED = 4, 5, 10, 15
@@ -209,8 +215,31 @@ class HandedBack:
     """The item is set: the service stops steering (and selects AUTO)."""
 
 
+@dataclass(frozen=True)
+class FlightBegun:
+    """A flight (a mission, an assist) begins: it has failed until something ends it."""
+
+
+@dataclass(frozen=True)
+class FlightFailed:
+    """A flight raised (the link, an autopilot's refusal, a bad planner config): it fails,
+    whether it was flying yet or not."""
+
+    reason: str
+
+
+@dataclass(frozen=True)
+class ConnectionEnded:
+    """A stop request, or a loop of the connection failed: the run's outcome whatever the phase
+    (a mission being flown is then ended by ``StopRequested`` or ``Faulted``)."""
+
+    outcome: Literal["stopped", "failed"]
+    reason: str
+
+
 Input = (ModeSeen | ModeRequested | ModeResult | Tick | Rebooted | ArmedSeen | MissionStarted
-         | MissionCompleted | StopRequested | Faulted | AssistStarted | TakeOver | HandedBack)
+         | MissionCompleted | StopRequested | Faulted | AssistStarted | TakeOver | HandedBack
+         | FlightBegun | FlightFailed | ConnectionEnded)
 
 
 # ====================================================================== actions
@@ -240,11 +269,19 @@ class Say:
 
 @dataclass(frozen=True)
 class EndMission:
-    outcome: Literal["reached", "aborted", "stopped", "failed"]
+    outcome: OutcomeName
     reason: str
 
 
-Action = Stream | CommandMode | Record | Say | EndMission
+@dataclass(frozen=True)
+class Outcome:
+    """The run's outcome, set while no mission is being flown."""
+
+    outcome: OutcomeName
+    reason: str
+
+
+Action = Stream | CommandMode | Record | Say | EndMission | Outcome
 Result = tuple[Phase, list[Action]]
 Handler = Callable[[Rules, SupervisorState, Any], Result]
 
@@ -365,8 +402,20 @@ def _stop(rules: Rules, s: SupervisorState, inp: StopRequested) -> Result:
     return Phase.IDLE, [*actions, EndMission("stopped", inp.reason)]
 
 
-def _fault(rules: Rules, s: SupervisorState, inp: Faulted) -> Result:
+def _fault(rules: Rules, s: SupervisorState, inp: Faulted | FlightFailed) -> Result:
     return Phase.IDLE, [EndMission("failed", inp.reason)]
+
+
+def _begun(rules: Rules, s: SupervisorState, inp: FlightBegun) -> Result:
+    return s.phase, [Outcome("failed", "")]
+
+
+def _failed_idle(rules: Rules, s: SupervisorState, inp: FlightFailed) -> Result:
+    return s.phase, [Outcome("failed", inp.reason)]
+
+
+def _connection_ended(rules: Rules, s: SupervisorState, inp: ConnectionEnded) -> Result:
+    return s.phase, [Outcome(inp.outcome, inp.reason)]
 
 
 def _mode_result(rules: Rules, s: SupervisorState, inp: ModeResult) -> Result:
@@ -416,6 +465,9 @@ def _build_table() -> dict[tuple[Phase, type], Handler]:
         HandedBack: {Phase.FLYING: _watch, Phase.STALE: _watch, Phase.STALE_HELD: _watch},
         StopRequested: _every_flying(_stop),
         Faulted: _every_flying(_fault),
+        FlightBegun: dict.fromkeys(Phase, _begun),
+        FlightFailed: {Phase.IDLE: _failed_idle, **_every_flying(_fault)},
+        ConnectionEnded: dict.fromkeys(Phase, _connection_ended),
         ModeResult: dict.fromkeys(Phase, _mode_result),
     }
     return {(phase, kind): h for kind, by_phase in rows.items() for phase, h in by_phase.items()}
