@@ -1,15 +1,27 @@
-"""The seams of the service: deadlines in the service's clock, the supervisor's inputs for a
-flight's lifetime."""
+"""The seams of the service: deadlines in the service's clock, the connection as the flights'
+context, the supervisor as the only writer of the outcome, flights without private reach."""
 
 from __future__ import annotations
 
+import ast
 import asyncio
+from pathlib import Path
 
 import pytest
 
+import usv_guidance
 from usv_guidance.guidance import supervisor as sv
+from usv_guidance.guidance.backends.codec import CodecBackend
+from usv_guidance.guidance.connection import Connection
 from usv_guidance.guidance.deadline import Deadline, limit, within
+from usv_guidance.guidance.flight import FlightContext
+from usv_guidance.guidance.service_config import ServiceConfig
 from usv_guidance.guidance.vehicle import AutopilotClock, WallClock
+from usv_guidance.mavlink.connection import parse_endpoint
+from usv_guidance.planner.apf import PlannerConfig
+
+GUIDANCE = Path(usv_guidance.__file__).parent / "guidance"
+FLIGHTS = ("mission_flight.py", "assisting.py", "startup.py")
 
 
 # ---------------------------------------------------------------------- deadlines
@@ -113,3 +125,49 @@ def test_a_flight_that_fails_before_flying_sets_the_outcome_and_while_flying_end
     after, actions = sv.transition(sv.Rules(), flying, sv.FlightFailed("planner"))
     assert after.phase is sv.Phase.IDLE
     assert actions == [sv.Stream(False), sv.EndMission("failed", "planner")]
+
+
+def _outcome_writes(tree: ast.AST) -> list[ast.AST]:
+    return [n for n in ast.walk(tree) if isinstance(n, (ast.Assign, ast.AugAssign))
+            and any(isinstance(t, ast.Attribute) and t.attr in ("outcome", "reason")
+                    or isinstance(t, ast.Tuple) and any(
+                        isinstance(e, ast.Attribute) and e.attr == "outcome" for e in t.elts)
+                    for t in (n.targets if isinstance(n, ast.Assign) else [n.target]))]
+
+
+def test_only_the_supervisors_actions_write_the_outcome() -> None:
+    """In guidance/, ``report.outcome`` is assigned only where the connection carries out
+    the supervisor's EndMission and Outcome actions."""
+    writers: list[str] = []
+    for path in sorted(GUIDANCE.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for fn in ast.walk(tree):
+            if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)) and _outcome_writes(fn):
+                writers.append(f"{path.name}:{fn.name}")
+    assert writers == ["connection.py:_act"]
+
+
+# ---------------------------------------------------------------------- the flights' context
+def test_the_connection_implements_the_flight_context() -> None:
+    backend = CodecBackend(parse_endpoint("udpin:127.0.0.1:0"), clock=WallClock())
+    conn = Connection(ServiceConfig(), PlannerConfig(), backend, planner_name="improved")
+    members = {n for n in vars(FlightContext) if not n.startswith("_")}
+    members |= set(FlightContext.__annotations__)
+    assert members >= {"record", "feed", "command_mode", "wait_for", "origin", "plan_step",
+                       "obstacles", "fence", "say", "set_target", "watch"}
+    assert [m for m in sorted(members) if not hasattr(conn, m)] == []
+
+
+@pytest.mark.parametrize("module", FLIGHTS)
+def test_a_flight_reaches_nothing_private_and_types_its_context(module: str) -> None:
+    """A flight uses its own privates only (``self._x``), never another object's, and no
+    ``Any`` stands in for the service."""
+    source = (GUIDANCE / module).read_text()
+    tree = ast.parse(source)
+    reaches = [f"{ast.unparse(n.value)}.{n.attr}" for n in ast.walk(tree)
+               if isinstance(n, ast.Attribute) and n.attr.startswith("_")
+               and not n.attr.startswith("__")
+               and not (isinstance(n.value, ast.Name) and n.value.id == "self")]
+    assert reaches == []
+    assert "GuidanceService = Any" not in source
+    assert "on_change =" not in source and "on_message =" not in source

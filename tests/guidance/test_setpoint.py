@@ -82,7 +82,7 @@ def test_the_service_turns_by_the_planners_own_max_turn_deg(max_turn, expect) ->
     backend = CodecBackend(parse_endpoint("udpin:127.0.0.1:0"), clock=WallClock())
     planner_cfg = dataclasses.replace(PlannerConfig(), max_turn_deg=max_turn)
     svc = GuidanceService(CFG, planner_cfg, backend)
-    sp = svc._make_setpoint(np.zeros(2), _step(135.0), np.array([-100.0, 100.0]), 0.0)
+    sp = svc.connection.make_setpoint(np.zeros(2), _step(135.0), np.array([-100.0, 100.0]), 0.0)
     assert sp is not None
     assert _bearing(sp.position_ned) == pytest.approx(expect, abs=1e-6)
     assert np.hypot(*sp.position_ned) == pytest.approx(CFG.lookahead_m)
