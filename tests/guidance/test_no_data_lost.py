@@ -22,7 +22,7 @@ import pytest
 from pymavlink import mavutil
 
 from usv_guidance.guidance.events import EventLog, new_run_paths, read_events
-from usv_guidance.mavlink.connection import free_udp_port
+from usv_guidance.mavlink.endpoint import free_udp_port
 from usv_guidance.mavlink.tlog import TlogWriter, read_tlog
 
 from .conftest import wait_for_record
@@ -148,7 +148,7 @@ def _tlog_tail(path: Path) -> int:
 
 
 def _mission_in_flight(tmp_path: Path, log_dir: Path) -> tuple[subprocess.Popen, subprocess.Popen]:
-    from usv_guidance.testing.soak import SHORT
+    from usv_guidance.testing.fault_flight import SHORT
 
     mission = tmp_path / "short.yaml"
     mission.write_text(json.dumps(SHORT))  # JSON is YAML
