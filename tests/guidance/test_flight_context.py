@@ -17,7 +17,7 @@ from usv_guidance.guidance.deadline import Deadline, limit, within
 from usv_guidance.guidance.flight import FlightContext
 from usv_guidance.guidance.service_config import ServiceConfig
 from usv_guidance.guidance.vehicle import AutopilotClock, WallClock
-from usv_guidance.mavlink.connection import parse_endpoint
+from usv_guidance.mavlink.endpoint import parse_endpoint
 from usv_guidance.planner.apf import PlannerConfig
 
 GUIDANCE = Path(usv_guidance.__file__).parent / "guidance"
