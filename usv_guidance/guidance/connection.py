@@ -39,7 +39,7 @@ from .backends.base import Setpoint, VehicleBackend
 from .deadline import Deadline, limit, within
 from .events import Event, EventLog
 from .flight import OnChange, Stopped
-from .gcs import Gcs
+from .notices import Notices
 from .readiness import readiness
 from .records import Recorder
 from .report import LoopTimings, RunReport
@@ -73,8 +73,8 @@ class Connection:
         self.report = RunReport()
         self.records = Recorder(lambda: backend.state, self.clock, self.report, events, on_record)
         self.record = self.records.record
-        self.gcs = Gcs(config, backend, self.records, self.report)
-        self.say = self.gcs.say
+        self.notices = Notices(config, backend, self.records, self.report)
+        self.say = self.notices.say
         self.timings = LoopTimings()
         self.supervisor = sv.Supervisor(sv.Rules.from_config(config))
         self.traffic = Traffic(colregs)  # AIS contacts, avoided by the rules of the road
@@ -525,7 +525,7 @@ class Connection:
         step = (await asyncio.to_thread(planner.step, pos, **kw)
                 if self._obstacles.indexed else planner.step(pos, **kw))
         for ev in step.events:
-            self.gcs.step_event(ev, s, leg)
+            self.notices.step_event(ev, s, leg)
         if step.reached:
             return step
         sp = self.make_setpoint(pos, step, goal, s.heading_deg, planner_config)

@@ -21,10 +21,10 @@ from .service_config import ServiceConfig
 from .traffic import announce
 from .vehicle import VehicleState
 
-__all__ = ["Gcs"]
+__all__ = ["Notices"]
 
 
-class Gcs:
+class Notices:
     def __init__(self, config: ServiceConfig, backend: VehicleBackend, records: Recorder,
                  report: RunReport) -> None:
         self._config = config
