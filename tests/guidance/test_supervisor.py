@@ -263,6 +263,15 @@ def test_mission_complete_applies_the_end_action(end_action, mode) -> None:
     assert records(acts) == [("end_action_failed", {"reason": "no"})]
 
 
+def test_a_goal_reached_after_a_contact_is_a_failed_mission_and_said_so() -> None:
+    s, acts = transition(RULES, at(Phase.FLYING),
+                         MissionCompleted(1, 40.0, unsafe="the hull touched an obstacle"))
+    assert s.phase is Phase.IDLE
+    assert acts[-1] == EndMission("failed", "every leg reached, but the hull touched an obstacle")
+    assert Say("usv-guidance: goal reached, but the hull touched an obstacle", 4) in acts
+    assert CommandMode(HOLD, "end_action") in acts  # the boat still stops at the goal
+
+
 def test_a_stop_while_flying_guided_holds() -> None:
     s, acts = transition(RULES, at(Phase.FLYING), StopRequested("SIGTERM", guided=True))
     assert s.phase is Phase.IDLE
@@ -314,3 +323,10 @@ def test_the_supervisor_holds_the_state_between_inputs() -> None:
     assert sup.feed(MissionStarted()) == [Stream(True)] and sup.flying
     assert sup.feed(Tick(3.0, True, GUIDED))[-1] == CommandMode(HOLD, "stale_hold")
     assert sup.phase is Phase.STALE
+
+
+def test_a_pass_under_the_margin_is_said_in_the_reason_of_a_reached_mission() -> None:
+    _, acts = transition(RULES, at(Phase.FLYING),
+                         MissionCompleted(1, 40.0, noted="1 pass(es) under the 3 m margin"))
+    assert acts[-1] == EndMission("reached", "every leg reached; 1 pass(es) under the 3 m margin")
+    assert Say("usv-guidance: mission complete, 1 pass(es) under the 3 m margin", 4) in acts

@@ -122,7 +122,12 @@ service:
   cruise_speed_m_s: 2.0       # DO_CHANGE_SPEED sent once flying; Rover WP_SPEED default 2
   max_speed_m_s: 3.0          # hard cap on any commanded speed
   # --- safety
-  obstacle_margin_m: 3.0      # no carrot segment within this of an obstacle: hull 1 m + 2 m tracking
+  obstacle_margin_m: 3.0      # no carrot segment within this of an obstacle: hull 1 m + 2 m tracking;
+                              # the boat's reported position closer than this is a pass under the margin
+  hull_radius_m: 1.0          # ... and closer than this a hull contact. Each is an event and a STATUSTEXT; a
+                              # contact ends the mission "failed" even at its goal, a pass under the margin is
+                              # said in the final reason (guidance/clearance.py) ...
+  fail_under_margin: false    # ... and fails the mission too when true
   assist_margin_m: 5.0        # AUTO-assist: take over when the mission's track ahead passes closer
   assist_lookahead_m: 15.0    # AUTO-assist: how far ahead along the track to look (m) ...
   assist_lookahead_s: 7.0     # ... or this long at the boat's speed, whichever is longer

@@ -379,7 +379,7 @@ class Connection:
         elif isinstance(action, sv.Record):
             self.record(action.type, **action.fields)
         elif isinstance(action, sv.Say):
-            self.say(action.text)
+            self.say(action.text, action.severity)
         elif isinstance(action, sv.EndMission):
             self._target = None
             self._position.set()  # wakes the plan loop, which ends the mission

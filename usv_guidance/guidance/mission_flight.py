@@ -25,6 +25,7 @@ from ..planner.obstacles import Obstacles
 from ..scenario.charts import chart_land
 from ..scenario.mission import Mission, goals_from_items
 from . import supervisor as sv
+from .clearance import ClearanceWatch
 from .deadline import Deadline, limit
 from .events import obstacle_shapes
 from .flight import FlightContext
@@ -33,6 +34,8 @@ from .startup import arm as arm_boat
 from .startup import set_guided as select_guided
 
 __all__ = ["fly_mission", "autopilot_mission"]
+
+_CRITICAL, _WARNING = 2, 4  # MAV_SEVERITY_*
 
 
 async def fly_mission(ctx: FlightContext, mission: Mission, *, arm: bool, set_guided: bool,
@@ -110,6 +113,8 @@ async def _ticks(ctx: FlightContext, planner: Any, mission: Mission, pcfg: Any) 
     ctx.skip_positions()
     last_seq = ctx.state.position_seq
     progress = _LegProgress(float(ctx.config.leg_no_progress_s))
+    watch = ClearanceWatch(ctx.obstacles, float(ctx.config.hull_radius_m),
+                           float(ctx.config.obstacle_margin_m))
     while True:
         await ctx.next_position()
         if not ctx.supervisor.flying:
@@ -119,6 +124,7 @@ async def _ticks(ctx: FlightContext, planner: Any, mission: Mission, pcfg: Any) 
             continue
         last_seq = s.position_seq
         pos = s.position_ned
+        _watch_clearance(ctx, watch, pos)
         distance = float(np.hypot(*(mission.goals[leg] - pos)))
         if progress.stalled(distance, s.time_boot_s):
             # A goal nobody can reach (a vessel moored on it, a closed bay) must not keep
@@ -138,11 +144,29 @@ async def _ticks(ctx: FlightContext, planner: Any, mission: Mission, pcfg: Any) 
             ctx.report.legs_reached = leg
             ctx.record("leg_reached", leg=leg, of=len(mission.goals))
             if leg >= len(mission.goals):
-                await ctx.feed(sv.MissionCompleted(leg, ctx.elapsed()))
+                seen = watch.summary()
+                fails = watch.fails(bool(ctx.config.fail_under_margin))
+                await ctx.feed(sv.MissionCompleted(leg, ctx.elapsed(), seen if fails else None,
+                                                   None if fails else seen))
                 return
             planner.set_goal(mission.goals[leg])
             pacer.now()  # plan the next leg at once
             progress = _LegProgress(progress.limit_s)
+
+
+def _watch_clearance(ctx: FlightContext, watch: ClearanceWatch, pos: np.ndarray) -> None:
+    """Record and say each entry into the margin or onto an obstacle (and each way out)."""
+    change = watch.observe(pos)
+    if change is None:
+        return
+    ctx.record("clearance", zone=change.zone, clearance_m=round(change.clearance_m, 2),
+               at=change.position, closest_m=round(watch.closest_m, 2))
+    if change.zone == "contact":
+        ctx.say(f"usv-guidance: CONTACT, {change.clearance_m:.1f} m from an obstacle",
+                _CRITICAL)
+    elif change.zone == "under_margin":
+        ctx.say(f"usv-guidance: {change.clearance_m:.1f} m from an obstacle, under the "
+                f"{watch.margin_m:g} m margin", _WARNING)
 
 
 @dataclass

@@ -31,6 +31,8 @@ class ServiceConfig:
     cruise_speed_m_s: float = _f(2.0, 0.1, 20.0, exclusive=True)
     max_speed_m_s: float = _f(3.0, 0.1, 20.0, exclusive=True)
     obstacle_margin_m: float = _f(3.0, 0.0, 100.0)
+    hull_radius_m: float = _f(1.0, 0.0, 100.0, help="a reported position this close is a contact")
+    fail_under_margin: bool = False  # a pass under obstacle_margin_m fails the mission too
     assist_margin_m: float = _f(5.0, 0.0, 100.0, help="AUTO-assist takes over below this")
     assist_lookahead_m: float = _f(15.0, 1.0, 5000.0)  # as AssistRules and default.yaml
     assist_lookahead_s: float = _f(7.0, 0.0, 3600.0)

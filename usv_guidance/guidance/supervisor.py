@@ -76,6 +76,7 @@ OutcomeName = Literal["reached", "aborted", "stopped", "failed"]
 
 # Rover custom modes the rules command (vehicle.RoverMode; repeated here to stay import-free).
 HOLD, LOITER, AUTO, GUIDED = 4, 5, 10, 15
+_WARNING = 4  # MAV_SEVERITY_WARNING
 
 Why = Literal["stale_hold", "stale_resume", "end_action", "exit_action", "set_guided", "assist"]
 
@@ -185,6 +186,11 @@ class MissionStarted:
 class MissionCompleted:
     legs: int
     duration_s: float
+    # what the service's own clearance watch saw: ``unsafe`` (a contact) ends the mission
+    # "failed" with it said; ``noted`` (a pass under the margin) is said in the reason of a
+    # "reached", so "reached" never hides either
+    unsafe: str | None = None
+    noted: str | None = None
 
 
 @dataclass(frozen=True)
@@ -265,6 +271,7 @@ class Record:
 @dataclass(frozen=True)
 class Say:
     text: str
+    severity: int = 6  # MAV_SEVERITY_INFO (WARNING 4, CRITICAL 2)
 
 
 @dataclass(frozen=True)
@@ -389,9 +396,17 @@ def _start(rules: Rules, s: SupervisorState, inp: MissionStarted) -> Result:
 
 def _complete(rules: Rules, s: SupervisorState, inp: MissionCompleted) -> Result:
     end = LOITER if rules.end_action == "loiter" else HOLD
-    return Phase.IDLE, [CommandMode(end, "end_action"),
-                        _record("mission_complete", legs=inp.legs, duration_s=inp.duration_s),
-                        Say("usv-guidance: mission complete"),
+    done = [CommandMode(end, "end_action"),
+            _record("mission_complete", legs=inp.legs, duration_s=inp.duration_s)]
+    if inp.unsafe:
+        return Phase.IDLE, [*done, Say(f"usv-guidance: goal reached, but {inp.unsafe}",
+                                       _WARNING),
+                            EndMission("failed", f"every leg reached, but {inp.unsafe}")]
+    if inp.noted:
+        return Phase.IDLE, [*done, Say(f"usv-guidance: mission complete, {inp.noted}",
+                                       _WARNING),
+                            EndMission("reached", f"every leg reached; {inp.noted}")]
+    return Phase.IDLE, [*done, Say("usv-guidance: mission complete"),
                         EndMission("reached", "every leg reached")]
 
 
