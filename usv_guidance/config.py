@@ -45,7 +45,7 @@ def _section_types() -> dict[str, type]:
 
 # section -> (module, dataclass). Each module owns its section's schema and defaults.
 _SECTIONS = {
-    "planner": (".planner.apf", "PlannerConfig"),
+    "planner": (".planner.settings", "PlannerConfig"),
     "service": (".guidance.service", "ServiceConfig"),
     "sim": (".sim.config", "SimConfig"),
     "colregs": (".planner.colregs", "ColregsConfig"),

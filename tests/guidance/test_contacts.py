@@ -22,10 +22,11 @@ from usv_guidance.guidance.traffic import Traffic, announce
 from usv_guidance.guidance.vehicle import WallClock
 from usv_guidance.mavlink.codec import mavlink
 from usv_guidance.mavlink.connection import parse_endpoint
-from usv_guidance.planner.apf import PlannerConfig, make_planner
 from usv_guidance.planner.colregs import ColregsConfig
+from usv_guidance.planner.factory import make_planner
 from usv_guidance.planner.fence import Fence
 from usv_guidance.planner.obstacles import Obstacles
+from usv_guidance.planner.settings import PlannerConfig
 from usv_guidance.planner.traffic import Vessel
 from usv_guidance.sim.ais import ais_vessel_message, take_report
 

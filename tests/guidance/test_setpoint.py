@@ -20,9 +20,9 @@ from usv_guidance.guidance.setpoint import (
 )
 from usv_guidance.guidance.vehicle import WallClock
 from usv_guidance.mavlink.connection import parse_endpoint
-from usv_guidance.planner.apf import PlannerConfig
 from usv_guidance.planner.fence import Fence
 from usv_guidance.planner.obstacles import Obstacles
+from usv_guidance.planner.settings import PlannerConfig
 
 OBS = Obstacles.from_shapes([((20.0, 0.0), 5.0)])
 CFG = ServiceConfig()

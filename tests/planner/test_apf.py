@@ -12,10 +12,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from usv_guidance.bench.suites import paper_cases
-from usv_guidance.planner.apf import PLANNERS, PlannerConfig, PlannerStep, make_planner
+from usv_guidance.planner.factory import PLANNERS, make_planner
+from usv_guidance.planner.interface import PlannerStep
 from usv_guidance.planner.kinematic import run
 from usv_guidance.planner.obstacles import Obstacles
 from usv_guidance.planner.potential import field_at
+from usv_guidance.planner.settings import PlannerConfig
 
 from .purity import loaded_with
 
@@ -26,7 +28,8 @@ ONE = Obstacles.from_shapes([((300.0, 300.0), 30.0)])
 
 def test_pure_core_imports_no_io() -> None:
     core = [f"usv_guidance.planner.{m}" for m in (
-        "potential", "trap", "pso", "apf", "kinematic", "metrics", "visibility", "geometry")]
+        "potential", "trap", "pso", "settings", "escape", "interface", "base", "traditional",
+        "improved", "sa", "factory", "kinematic", "metrics", "visibility", "geometry")]
     assert loaded_with(core, ("asyncio", "pymavlink", "yaml", "matplotlib", "usv_guidance.bench",
                               "pyswarms", "extremitypathfinder")) == []
 

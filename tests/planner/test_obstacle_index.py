@@ -11,9 +11,9 @@ import pytest
 from shapely.geometry import Point, Polygon
 
 from usv_guidance.planner import obstacles as obstacles_mod
-from usv_guidance.planner.apf import PlannerConfig
 from usv_guidance.planner.obstacles import INDEX_MIN_POLYGONS, Obstacles
 from usv_guidance.planner.potential import PointField, field_at
+from usv_guidance.planner.settings import PlannerConfig
 from usv_guidance.planner.tiles import pieces
 
 

@@ -19,8 +19,9 @@ import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from usv_guidance.planner.apf import PLANNERS, PlannerConfig, make_planner
+from usv_guidance.planner.factory import PLANNERS, make_planner
 from usv_guidance.planner.obstacles import Obstacles
+from usv_guidance.planner.settings import PlannerConfig
 
 # In CI the examples are fixed (derandomised) so that a run is reproducible; locally each run
 # explores new ones.

@@ -8,8 +8,9 @@ from dataclasses import replace
 import numpy as np
 
 from usv_guidance.bench import suites
-from usv_guidance.planner.apf import PlannerConfig, make_planner
+from usv_guidance.planner.factory import make_planner
 from usv_guidance.planner.kinematic import run
+from usv_guidance.planner.settings import PlannerConfig
 
 CFG = PlannerConfig()
 

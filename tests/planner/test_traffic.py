@@ -7,10 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from usv_guidance.planner.apf import PlannerConfig, make_planner
 from usv_guidance.planner.colregs import ColregsConfig
+from usv_guidance.planner.factory import make_planner
 from usv_guidance.planner.metrics import collisions
 from usv_guidance.planner.obstacles import Obstacles
+from usv_guidance.planner.settings import PlannerConfig
 from usv_guidance.planner.traffic import (
     Vessel,
     bearing_deg,

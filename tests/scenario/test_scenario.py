@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from usv_guidance.bench.suites import random_suite
-from usv_guidance.planner.apf import PlannerConfig
 from usv_guidance.planner.kinematic import run
 from usv_guidance.planner.metrics import min_clearance
+from usv_guidance.planner.settings import PlannerConfig
 from usv_guidance.scenario import load_scenario
 
 SCENARIOS = sorted((Path(__file__).parents[2] / "usv_guidance/data/scenarios").glob("*.yaml"))

@@ -29,7 +29,7 @@ from ..guidance.vehicle import AutopilotClock, Clock, WallClock
 from ..mavlink.codec import load_signing_key
 from ..mavlink.connection import Endpoint, Transport, parse_endpoint
 from ..mavlink.tlog import TlogWriter
-from ..planner.apf import PLANNERS
+from ..planner.factory import PLANNERS
 from ..scenario import Scenario, load_mission, mission_from_scenario
 from ..scenario.mission import Mission
 from ..schema import replace_nested

@@ -14,9 +14,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..config import Config, load_config
-from ..planner.apf import PLANNERS, PlannerConfig
 from ..planner.colregs import ColregsConfig
+from ..planner.factory import PLANNERS
 from ..planner.kinematic import RunResult, run
+from ..planner.settings import PlannerConfig
 from ..planner.traffic_run import run_with_traffic
 from ..scenario import Scenario, load_scenario
 from ..schema import replace_nested
@@ -46,7 +47,7 @@ def plan(
 ) -> PlanResult:
     """Plan ``scenario`` offline (the paper's kinematic run) and return the result.
 
-    ``planner`` is one of :data:`~usv_guidance.planner.apf.PLANNERS`; ``config`` a config
+    ``planner`` is one of :data:`~usv_guidance.planner.factory.PLANNERS`; ``config`` a config
     file, a loaded :class:`Config`, or just its planner section; the scenario's own
     ``planner:`` overrides apply on top. The same inputs and seed give the same path.
 

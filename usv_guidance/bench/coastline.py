@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from ..planner.apf import PlannerConfig
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
 from ..planner.tiles import pieces
 from ..planner.visibility import OptimalPath, VisibilityGraph
 from ..scenario import Scenario

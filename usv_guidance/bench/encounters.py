@@ -44,10 +44,10 @@ from typing import Any
 
 import numpy as np
 
-from ..planner.apf import PlannerConfig
 from ..planner.colregs import ColregsConfig, situation
 from ..planner.metrics import path_length
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
 from ..planner.traffic import Vessel, bearing_deg, course_vector
 from ..planner.traffic_run import AVOIDANCE, TrafficRun, run_with_traffic
 

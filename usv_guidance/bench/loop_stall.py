@@ -34,7 +34,7 @@ def escape_scenario(out: Path, half_km: float = 85.0) -> Path:
     import yaml
 
     from ..config import load_config
-    from ..planner.apf import make_planner
+    from ..planner.factory import make_planner
     from ..scenario import load_scenario
 
     scen, _, _ = write_chart(out, half_km)

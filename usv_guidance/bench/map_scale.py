@@ -155,7 +155,7 @@ def _child(job: dict[str, Any], conn: Any) -> None:
         sys.path.insert(0, job["old_root"])
         resource.setrlimit(resource.RLIMIT_AS, (job["mem_limit"], job["mem_limit"]))
     from usv_guidance.config import load_config
-    from usv_guidance.planner.apf import make_planner
+    from usv_guidance.planner.factory import make_planner
     from usv_guidance.planner.obstacles import Obstacles
 
     cfg = load_config().planner

@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from ..planner.apf import PlannerConfig
 from ..planner.kinematic import run
 from ..planner.metrics import min_clearance, path_length, smoothness
+from ..planner.settings import PlannerConfig
 from ..scenario import Scenario
 from ..schema import replace_nested
 from .optimal import shortest_path

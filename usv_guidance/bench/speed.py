@@ -40,9 +40,10 @@ from typing import Any
 
 import numpy as np
 
-from ..planner.apf import PlannerConfig, make_planner
+from ..planner.factory import make_planner
 from ..planner.obstacles import Obstacles
 from ..planner.pso import minimize, seed_swarm, virtual_target_cost
+from ..planner.settings import PlannerConfig
 from ..planner.trap import free_sector
 from ..scenario import Scenario
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..planner.apf import PlannerConfig
+from ..planner.settings import PlannerConfig
 from ..scenario import Scenario
 from ..schema import replace_nested
 from .quality import CaseResult, Job, clearance_for, evaluate, optimal_lengths

@@ -20,7 +20,7 @@ from typing import Any
 from ..api.companion import BACKENDS, Companion, Session, session
 from ..guidance.events import RunPaths
 from ..guidance.service import GuidanceService, RunReport
-from ..planner.apf import PLANNERS
+from ..planner.factory import PLANNERS
 from ._flags import flags
 
 __all__ = ["add_common_arguments", "prepare", "fly", "print_record", "stop_on_signals"]

@@ -28,7 +28,7 @@ from typing import Any
 
 from ..config import load_config
 from ..errors import ConfigError
-from ..planner.apf import PLANNERS
+from ..planner.factory import PLANNERS
 
 __all__ = ["register", "main"]
 

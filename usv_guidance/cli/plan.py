@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..api import plan
 from ..config import load_config
-from ..planner.apf import PLANNERS
+from ..planner.factory import PLANNERS
 from ..planner.kinematic import RunResult
 from ..scenario import load_scenario
 from ..schema import replace_nested

@@ -21,10 +21,10 @@ from typing import IO
 
 import numpy as np
 
-from ..planner.apf import PlannerConfig
 from ..planner.kinematic import RunResult
 from ..planner.metrics import headings
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
 from ..planner.traffic_run import TrafficRun
 from ..scenario import Scenario
 

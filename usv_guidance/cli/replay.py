@@ -33,7 +33,7 @@ import numpy as np
 from ..api.ardupilot import ENV_VAR, ArduPilotSitlError, find_start_boat
 from ..api.replay import AUTOPILOTS, REAL_SPEEDUP, replay_real_session, replay_session
 from ..errors import ConfigError
-from ..planner.apf import EscapeEvent
+from ..planner.escape import EscapeEvent
 from ..scenario import load_scenario
 from ._flags import require_matplotlib, write_atomic
 from ._session import add_common_arguments, prepare, print_record, stop_on_signals

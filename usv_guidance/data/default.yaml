@@ -1,6 +1,6 @@
 # usv-guidance default configuration.
 # Four sections, each owned by the module that reads it:
-#   planner: the improved APF + PSO planner (usv_guidance/planner/apf.py, PlannerConfig)
+#   planner: the improved APF + PSO planner (usv_guidance/planner/settings.py, PlannerConfig)
 #   service: the MAVLink companion service (usv_guidance/guidance/service.py, ServiceConfig)
 #   sim:     the built-in mock SITL (usv_guidance/sim/config.py, SimConfig)
 #   colregs: other vessels and the rules of the road (usv_guidance/planner/colregs.py, ColregsConfig)

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import CommandRejected, ConfigError
-from ..planner.apf import make_planner
+from ..planner.factory import make_planner
 from ..planner.obstacles import Obstacles
 from ..planner.visibility import VisibilityGraph
 from ..scenario.mission import Mission

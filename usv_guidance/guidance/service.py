@@ -57,7 +57,7 @@ import numpy as np
 
 from ..errors import CommandRejected, ConfigError, UsvGuidanceError
 from ..mavlink.codec import mavlink
-from ..planner.apf import PLANNERS, make_planner
+from ..planner.factory import PLANNERS, make_planner
 from ..planner.fence import Fence
 from ..planner.obstacles import Obstacles
 from ..scenario.charts import chart_land

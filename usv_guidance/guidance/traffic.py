@@ -27,9 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from ..planner.apf import Planner, PlannerStep
+from ..planner.base import ApfPlanner
 from ..planner.colregs import ColregsConfig
 from ..planner.fence import Fence
+from ..planner.interface import PlannerStep
 from ..planner.traffic_planner import ColregsPlanner
 from .contacts import AIS_VESSEL, Contact, ContactTable
 
@@ -100,7 +101,7 @@ class Traffic:
         if c is not None:
             self._new.append(c)
 
-    def wrap(self, planner: Planner, fence: Fence, cruise_speed_m_s: float) -> AvoidingPlanner:
+    def wrap(self, planner: ApfPlanner, fence: Fence, cruise_speed_m_s: float) -> AvoidingPlanner:
         return AvoidingPlanner(self, planner, fence, cruise_speed_m_s)
 
     def changes(self, t: float, position: np.ndarray) -> list[ContactEvent]:
@@ -122,7 +123,7 @@ class AvoidingPlanner:
     """The mission's planner with the rules of the road on the AIS contacts (see the module
     docstring); the planner interface the service steps."""
 
-    def __init__(self, traffic: Traffic, base: Planner, fence: Fence,
+    def __init__(self, traffic: Traffic, base: ApfPlanner, fence: Fence,
                  cruise_speed_m_s: float) -> None:
         self.traffic = traffic
         self.base = base

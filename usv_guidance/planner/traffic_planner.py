@@ -1,4 +1,4 @@
-"""Planners that share the water: any planner of :mod:`.apf`, wrapped to avoid moving vessels.
+"""Planners that share the water: any planner of :mod:`.factory`, wrapped to avoid moving vessels.
 
 Both wrappers compose a planner made by ``make_planner`` (its ``step`` gives the desired,
 static-obstacle-aware direction toward the goal) and never edit it; both keep every step clear
@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from .apf import Planner, PlannerStep
+from .base import ApfPlanner
 from .colregs import (
     ColregsConfig,
     Encounter,
@@ -48,6 +48,7 @@ from .colregs import (
     stand_on_must_act,
 )
 from .fence import Fence
+from .interface import PlannerStep
 from .obstacles import Obstacles
 from .traffic import Vessel, bearing_deg, course_vector, cpa_tcpa, predict
 
@@ -98,7 +99,7 @@ class _Active:
 class _TrafficPlanner:
     """What both wrappers share: the base planner, the vessels, own heading and the step."""
 
-    def __init__(self, base: Planner, vessels: Sequence[Vessel] = (),
+    def __init__(self, base: ApfPlanner, vessels: Sequence[Vessel] = (),
                  colregs: ColregsConfig | None = None, *, suffix: str,
                  fence: Fence | None = None) -> None:
         self.base = base
@@ -185,7 +186,7 @@ class PointRepulsionPlanner(_TrafficPlanner):
     (the traditional APF's 1/rho shape, 0 at the edge of its range).
     """
 
-    def __init__(self, base: Planner, vessels: Sequence[Vessel] = (),
+    def __init__(self, base: ApfPlanner, vessels: Sequence[Vessel] = (),
                  colregs: ColregsConfig | None = None, *, fence: Fence | None = None) -> None:
         super().__init__(base, vessels, colregs, suffix="points", fence=fence)
 
@@ -206,7 +207,7 @@ class PointRepulsionPlanner(_TrafficPlanner):
 class ColregsPlanner(_TrafficPlanner):
     """The rules of the road on top of any planner (see the module docstring)."""
 
-    def __init__(self, base: Planner, vessels: Sequence[Vessel] = (),
+    def __init__(self, base: ApfPlanner, vessels: Sequence[Vessel] = (),
                  colregs: ColregsConfig | None = None, *, fence: Fence | None = None) -> None:
         super().__init__(base, vessels, colregs, suffix="colregs", fence=fence)
         self._active: dict[str, _Active] = {}

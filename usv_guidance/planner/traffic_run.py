@@ -17,10 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from .apf import PlannerConfig, make_planner
 from .colregs import ColregsConfig
+from .factory import make_planner
 from .kinematic import RunResult, run_planner
 from .obstacles import Obstacles
+from .settings import PlannerConfig
 from .traffic import Vessel, closest_approach, closest_approach_at, positions_at
 from .traffic_planner import ColregsPlanner, PointRepulsionPlanner
 

@@ -37,9 +37,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..geo import DEFAULT_ORIGIN, GeoOrigin, latlon_to_ned
-from ..planner.apf import PlannerConfig
 from ..planner.geometry import self_intersects, signed_area2
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
 from ..planner.traffic import Vessel
 from ..schema import Convert, from_mapping, load_yaml, replace_nested, show, to_float
 from .charts import chart_land
