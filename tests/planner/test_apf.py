@@ -29,7 +29,7 @@ ONE = Obstacles.from_shapes([((300.0, 300.0), 30.0)])
 def test_pure_core_imports_no_io() -> None:
     core = [f"usv_guidance.planner.{m}" for m in (
         "potential", "trap", "pso", "settings", "escape", "interface", "base", "traditional",
-        "improved", "sa", "factory", "kinematic", "metrics", "visibility", "geometry")]
+        "improved", "sa", "annealing", "factory", "kinematic", "metrics", "visibility", "geometry")]
     assert loaded_with(core, ("asyncio", "pymavlink", "yaml", "matplotlib", "usv_guidance.bench",
                               "pyswarms", "extremitypathfinder")) == []
 

@@ -288,8 +288,8 @@ class ApfPlanner:
         pts = np.vstack([q, *route])
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         budget = self.config.escape.follow_max_steps + math.ceil(length / self.config.step_m)
-        return Escape(q, u, self._k, score, severe, 0, 0, 0.0, route[0], None, 0.0,
-                       route=route, to_goal=to_goal, budget=budget)
+        return Escape(minimum=q, u_min=u, start_step=self._k, enclosure=score, severe=severe,
+                      target=route[0], route=route, to_goal=to_goal, budget=budget)
 
     def _end_escape(self, q: np.ndarray, t: float, outcome: str) -> list[EscapeEvent]:
         esc = self._escape

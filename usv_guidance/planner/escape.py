@@ -57,21 +57,30 @@ class EscapeEvent:
         }
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Escape:
-    """State of one escape in progress (a virtual target or an annealing walk)."""
+    """State of one escape in progress, built by keyword: where it started, and what its kind
+    sets (the rest keep their defaults).
+
+    Every escape: ``minimum`` the trap position, ``u_min`` its potential, ``start_step``,
+    ``enclosure`` (Eq. (14)) and ``severe``. A swarm's virtual target: ``particles``,
+    ``iterations``, ``radius``, ``target``, ``score``, ``pso_time_s``. A boundary follow:
+    ``follow_side``, ``rho_g_start``. A visibility route: ``route``, ``target`` (its next
+    vertex), ``budget``, ``to_goal``. An annealing walk: ``temperature``, ``particles`` (the
+    trials), ``radius`` (the step), ``iterations`` (its moves).
+    """
 
     minimum: np.ndarray
     u_min: float
     start_step: int
     enclosure: float
     severe: bool
-    particles: int
-    iterations: int
-    radius: float
-    target: np.ndarray | None
-    score: float | None
-    pso_time_s: float
+    particles: int = 0
+    iterations: int = 0
+    radius: float = 0.0
+    target: np.ndarray | None = None
+    score: float | None = None
+    pso_time_s: float = 0.0
     temperature: float = 0.0
     follow_side: int = 0  # +1 / -1: following the boundary (the fallback), 0: not
     rho_g_start: float = 0.0
@@ -79,4 +88,3 @@ class Escape:
     budget: int = 0  # steps this escape may last (0: the config's for its kind)
     to_goal: bool = False  # the route ends at the goal itself (a limit cycle's way out)
     cause: str = "local_minimum"
-

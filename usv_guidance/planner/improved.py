@@ -75,8 +75,10 @@ class ImprovedPlanner(ApfPlanner):
         res = minimize(objective, swarm, q, radius, iters, pso, self.rng)
         elapsed = time.perf_counter() - t0
         found = res.value < 0.5 * INFEASIBLE
-        esc = Escape(q, u, self._k, sector.score, severe, n, res.iterations, radius,
-                      res.best.copy() if found else None, res.value if found else None, elapsed)
+        esc = Escape(minimum=q, u_min=u, start_step=self._k, enclosure=sector.score,
+                     severe=severe, particles=n, iterations=res.iterations, radius=radius,
+                     target=res.best.copy() if found else None,
+                     score=res.value if found else None, pso_time_s=elapsed)
         self._escape = esc
         events = [self._event("trap_detected", q, t, esc, None)]
         if not found:
@@ -118,8 +120,8 @@ class ImprovedPlanner(ApfPlanner):
         n = normal[int(dist.argmin())]
         tangent = np.array([-n[1], n[0]])
         side = 1 if float(tangent @ (self.goal - q)) >= 0.0 else -1
-        esc = Escape(q, u, self._k, score, severe, 0, 0, 0.0, None, None, 0.0,
-                      follow_side=side, rho_g_start=float(np.hypot(*(self.goal - q))))
+        esc = Escape(minimum=q, u_min=u, start_step=self._k, enclosure=score, severe=severe,
+                     follow_side=side, rho_g_start=float(np.hypot(*(self.goal - q))))
         self._escape = esc
         return [self._event("trap_detected", q, t, esc, None)]
 

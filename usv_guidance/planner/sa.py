@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .annealing import metropolis_move
 from .base import ApfPlanner, unit_vector
 from .escape import Escape, EscapeEvent
 from .potential import field_at
@@ -16,9 +17,8 @@ __all__ = ["SaPlanner"]
 class SaPlanner(ApfPlanner):
     """APF with a simulated-annealing escape (ref. [14]): Metropolis moves on the potential.
 
-    In a trap, each step draws ``sa.trials`` trial points one step away, accepts the first
-    that passes the Metropolis rule (always when the potential falls, with probability
-    exp(-dU/T) when it rises), and cools T by ``sa.cooling``; the walk ends like the PSO escape
+    In a trap, each step is one :func:`~.annealing.metropolis_move` over ``sa.trials`` trial
+    points one step away, then T is cooled by ``sa.cooling``; the walk ends like the PSO escape
     (force no longer toward the minimum), or fails when T falls below ``sa.t_min``.
     """
 
@@ -30,8 +30,9 @@ class SaPlanner(ApfPlanner):
         s = enclosure_score(q, self.obstacles, self.config.apf.rho0_m,
                             reading=self.config.trap.enclosure_reading)
         self._enclosure = s
-        esc = Escape(q, u, self._k, s, s > self.config.trap.severe_enclosure, sa.trials, 0,
-                      self.config.step_m, None, None, 0.0, temperature=sa.t0)
+        esc = Escape(minimum=q, u_min=u, start_step=self._k, enclosure=s,
+                     severe=s > self.config.trap.severe_enclosure, particles=sa.trials,
+                     radius=self.config.step_m, temperature=sa.t0)
         self._escape = esc
         return [self._event("trap_detected", q, t, esc, None)]
 
@@ -44,17 +45,17 @@ class SaPlanner(ApfPlanner):
         if esc.temperature < sa.t_min:
             self._pending += self._end_escape(q, self._last_t, "failed")
             return unit_vector(f), f
-        ang = self.rng.random(sa.trials) * 2.0 * np.pi
-        dirs = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
-        u_q = self._field(q)[0]
-        u_t, _, clear = field_at(q + step * dirs, self.goal, self.obstacles, self.config.apf,
-                                 improved=self.improved)
-        if len(self._minima):
-            u_t = u_t + self._minima_field(q + step * dirs)[0]
-        du = np.where(clear > 0.0, u_t - u_q, np.inf)
-        accept = (du <= 0.0) | (self.rng.random(sa.trials) < np.exp(-du / esc.temperature))
-        pick = int(accept.argmax()) if accept.any() else int(du.argmin())
+        direction = metropolis_move(self.rng, q, step, self._field(q)[0], self._trial_potential,
+                                    sa.trials, esc.temperature)
         esc.temperature *= sa.cooling
         esc.iterations += 1
-        return dirs[pick], f
+        return direction, f
+
+    def _trial_potential(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Potential (with the remembered minima's bumps) and clearance at trial points."""
+        u, _, clear = field_at(points, self.goal, self.obstacles, self.config.apf,
+                               improved=self.improved)
+        if len(self._minima):
+            u = u + self._minima_field(points)[0]
+        return u, clear
 

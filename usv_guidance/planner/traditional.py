@@ -25,8 +25,8 @@ class TraditionalPlanner(ApfPlanner):
             return []
         s = enclosure_score(q, self.obstacles, rho0, reading=self.config.trap.enclosure_reading)
         self._enclosure = s
-        esc = Escape(q, u, self._k, s, s > self.config.trap.severe_enclosure, 0, 0, 0.0,
-                      None, None, 0.0, cause=self._cause)
+        esc = Escape(minimum=q, u_min=u, start_step=self._k, enclosure=s,
+                     severe=s > self.config.trap.severe_enclosure, cause=self._cause)
         return [self._event("trap_detected", q, t, esc, None)]
 
     def _mode(self) -> str:
