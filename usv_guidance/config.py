@@ -48,7 +48,7 @@ _SECTIONS = {
     "planner": (".planner.settings", "PlannerConfig"),
     "service": (".guidance.service", "ServiceConfig"),
     "sim": (".sim.config", "SimConfig"),
-    "colregs": (".planner.colregs", "ColregsConfig"),
+    "colregs": (".planner.traffic.colregs", "ColregsConfig"),
 }
 
 

@@ -19,7 +19,7 @@ import pytest
 
 from usv_guidance.config import load_config
 from usv_guidance.guidance.events import read_events
-from usv_guidance.planner.traffic import Vessel, course_vector
+from usv_guidance.planner.traffic.tracks import Vessel, course_vector
 from usv_guidance.scenario import parse_scenario
 
 from .conftest import fly, make_session

@@ -16,18 +16,18 @@ import pytest
 
 from usv_guidance.errors import CommandRejected
 from usv_guidance.geo import DEFAULT_ORIGIN, ned_to_latlon
+from usv_guidance.guidance.ais_avoidance import Traffic, announce
 from usv_guidance.guidance.backends.codec import CodecBackend
 from usv_guidance.guidance.contacts import ContactTable, contact_from_ais
-from usv_guidance.guidance.traffic import Traffic, announce
 from usv_guidance.guidance.vehicle import WallClock
 from usv_guidance.mavlink.codec import mavlink
 from usv_guidance.mavlink.connection import parse_endpoint
-from usv_guidance.planner.colregs import ColregsConfig
 from usv_guidance.planner.factory import make_planner
 from usv_guidance.planner.fence import Fence
 from usv_guidance.planner.obstacles import Obstacles
 from usv_guidance.planner.settings import PlannerConfig
-from usv_guidance.planner.traffic import Vessel
+from usv_guidance.planner.traffic.colregs import ColregsConfig
+from usv_guidance.planner.traffic.tracks import Vessel
 from usv_guidance.sim.ais import ais_vessel_message, take_report
 
 ORIGIN = (DEFAULT_ORIGIN.lat, DEFAULT_ORIGIN.lon)

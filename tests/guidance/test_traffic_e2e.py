@@ -19,7 +19,7 @@ import pytest
 from usv_guidance.guidance.events import read_events
 from usv_guidance.mavlink.codec import MavlinkCodec
 from usv_guidance.mavlink.tlog import read_tlog
-from usv_guidance.planner.traffic import closest_approach_at
+from usv_guidance.planner.traffic.tracks import closest_approach_at
 from usv_guidance.scenario import load_scenario
 from usv_guidance.sim.ais import vessel_mmsi
 

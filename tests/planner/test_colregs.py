@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from usv_guidance.planner.colregs import (
+from usv_guidance.planner.traffic.colregs import (
     ColregsConfig,
     classify,
     relative_bearing,
@@ -13,7 +13,7 @@ from usv_guidance.planner.colregs import (
     situation,
     stand_on_must_act,
 )
-from usv_guidance.planner.traffic import course_vector
+from usv_guidance.planner.traffic.tracks import course_vector
 
 CFG = ColregsConfig()
 OWN = (0.0, 0.0)

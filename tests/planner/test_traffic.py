@@ -7,12 +7,14 @@ import json
 import numpy as np
 import pytest
 
-from usv_guidance.planner.colregs import ColregsConfig
 from usv_guidance.planner.factory import make_planner
 from usv_guidance.planner.metrics import collisions
 from usv_guidance.planner.obstacles import Obstacles
 from usv_guidance.planner.settings import PlannerConfig
-from usv_guidance.planner.traffic import (
+from usv_guidance.planner.traffic.avoidance import ColregsPlanner
+from usv_guidance.planner.traffic.colregs import ColregsConfig
+from usv_guidance.planner.traffic.run import run_with_traffic
+from usv_guidance.planner.traffic.tracks import (
     Vessel,
     bearing_deg,
     closest_approach,
@@ -20,8 +22,6 @@ from usv_guidance.planner.traffic import (
     positions_at,
     predict,
 )
-from usv_guidance.planner.traffic_planner import ColregsPlanner
-from usv_guidance.planner.traffic_run import run_with_traffic
 
 from .purity import loaded_with
 
@@ -208,7 +208,7 @@ def test_a_goal_short_of_a_vessel_at_rest_is_sailed_to_not_round_it(off: float, 
 
 def test_traffic_core_imports_no_io() -> None:
     core = [f"usv_guidance.planner.{m}" for m in (
-        "traffic", "colregs", "traffic_planner", "traffic_run")]
+        "traffic.tracks", "traffic.colregs", "traffic.avoidance", "traffic.run")]
     assert loaded_with(core, ("asyncio", "socket", "pymavlink", "yaml", "matplotlib",
                               "usv_guidance.bench", "usv_guidance.sim")) == []
 

@@ -6,7 +6,7 @@ import pytest
 
 from usv_guidance.geo import latlon_to_ned
 from usv_guidance.mavlink.codec import mavlink
-from usv_guidance.planner.traffic import Vessel
+from usv_guidance.planner.traffic.tracks import Vessel
 from usv_guidance.scenario import DEFAULT_ORIGIN
 from usv_guidance.sim.ais import (
     AIS_VESSEL_ID,

@@ -13,7 +13,7 @@ from pymavlink import mavutil
 
 from usv_guidance.geo import latlon_to_ned
 from usv_guidance.mavlink.codec import mavlink as mav
-from usv_guidance.planner.traffic import Vessel
+from usv_guidance.planner.traffic.tracks import Vessel
 from usv_guidance.scenario import DEFAULT_ORIGIN
 from usv_guidance.sim import MockSitl, SimConfig
 from usv_guidance.sim.ais import vessel_mmsi

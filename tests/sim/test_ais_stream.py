@@ -23,7 +23,7 @@ import pytest
 from pymavlink import mavutil
 
 from usv_guidance.mavlink.codec import mavlink as mav
-from usv_guidance.planner.traffic import Vessel
+from usv_guidance.planner.traffic.tracks import Vessel
 from usv_guidance.sim import MockSitl
 from usv_guidance.sim.ais import STATIC_INTERVAL_S, report_interval_s, vessel_mmsi
 

@@ -10,7 +10,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from usv_guidance.planner.traffic import Vessel
+from usv_guidance.planner.traffic.tracks import Vessel
 from usv_guidance.scenario import parse_scenario
 from usv_guidance.sim import SimConfig
 from usv_guidance.sim.server import build_autopilot

@@ -14,11 +14,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..config import Config, load_config
-from ..planner.colregs import ColregsConfig
 from ..planner.factory import PLANNERS
 from ..planner.kinematic import RunResult, run
 from ..planner.settings import PlannerConfig
-from ..planner.traffic_run import run_with_traffic
+from ..planner.traffic.colregs import ColregsConfig
+from ..planner.traffic.run import run_with_traffic
 from ..scenario import Scenario, load_scenario
 from ..schema import replace_nested
 

@@ -34,7 +34,7 @@ from ..guidance.events import RunPaths, read_events
 from ..guidance.service import GuidanceService, RunReport
 from ..mavlink.connection import free_udp_port, parse_endpoint
 from ..planner.metrics import path_length, smoothness
-from ..planner.traffic import closest_approach
+from ..planner.traffic.tracks import closest_approach
 from ..scenario import Scenario
 from ..sim.server import MockSitl
 from ..sim.truth import TruthRecorder

@@ -21,11 +21,11 @@ at the time own ship gets there.
 ``improved`` planner: collisions (own ship within a vessel's length), the smallest distance to
 any vessel, the share of encounters passed on the side the rules require, and the extra path
 and time against the straight run. The required side comes from the situation at the start
-(:func:`~usv_guidance.planner.colregs.situation`): head-on, the other vessel on own port side at
-the closest approach (port to port, rule 14); crossing give-way, own ship astern of the other at
-the closest approach (rule 15); crossing stand-on, no alteration to port of the initial course
-before the closest approach (rule 17(c)). Overtaking leaves the side free (rule 13) and does not
-count.
+(:func:`~usv_guidance.planner.traffic.colregs.situation`): head-on, the other vessel on own port
+side at the closest approach (port to port, rule 14); crossing give-way, own ship astern of the
+other at the closest approach (rule 15); crossing stand-on, no alteration to port of the initial
+course before the closest approach (rule 17(c)). Overtaking leaves the side free (rule 13) and
+does not count.
 
 Regenerate ``docs/encounters.md`` with ``python -m usv_guidance.bench.encounters --out
 docs/encounters.md``; the summary is also the ``encounters`` section of ``docs/benchmarks.md``
@@ -44,12 +44,12 @@ from typing import Any
 
 import numpy as np
 
-from ..planner.colregs import ColregsConfig, situation
 from ..planner.metrics import path_length
 from ..planner.obstacles import Obstacles
 from ..planner.settings import PlannerConfig
-from ..planner.traffic import Vessel, bearing_deg, course_vector
-from ..planner.traffic_run import AVOIDANCE, TrafficRun, run_with_traffic
+from ..planner.traffic.colregs import ColregsConfig, situation
+from ..planner.traffic.run import AVOIDANCE, TrafficRun, run_with_traffic
+from ..planner.traffic.tracks import Vessel, bearing_deg, course_vector
 
 __all__ = [
     "OWN_SPEED",

@@ -25,7 +25,7 @@ from ..planner.kinematic import RunResult
 from ..planner.metrics import headings
 from ..planner.obstacles import Obstacles
 from ..planner.settings import PlannerConfig
-from ..planner.traffic_run import TrafficRun
+from ..planner.traffic.run import TrafficRun
 from ..scenario import Scenario
 
 __all__ = ["plot_run", "Flight", "plot_flight", "mode_class", "split_by_mode", "time_in_modes"]

@@ -3,7 +3,7 @@
 #   planner: the improved APF + PSO planner (usv_guidance/planner/settings.py, PlannerConfig)
 #   service: the MAVLink companion service (usv_guidance/guidance/service.py, ServiceConfig)
 #   sim:     the built-in mock SITL (usv_guidance/sim/config.py, SimConfig)
-#   colregs: other vessels and the rules of the road (usv_guidance/planner/colregs.py, ColregsConfig)
+#   colregs: other vessels and the rules of the road (usv_guidance/planner/traffic/colregs.py, ColregsConfig)
 # Every key is optional (its default is the value shown); an unknown key is an error.
 
 planner:
@@ -200,7 +200,7 @@ sim:
 
 colregs:
   # Other vessels (a scenario's vessels: offline, the autopilot's AIS_VESSEL in the service),
-  # avoided by the rules of the road, COLREGs rules 13-17 (usv_guidance/planner/colregs.py).
+  # avoided by the rules of the road, COLREGs rules 13-17 (usv_guidance/planner/traffic/colregs.py).
   min_cpa_m: 50.0             # passing distance: a CPA below this is a risk of collision, m
   horizon_s: 120.0            # an encounter starts when its TCPA is within this, s
   head_on_deg: 10.0           # rule 14: reciprocal courses, the other ahead, within this, deg

@@ -28,7 +28,7 @@ not to move.
 
 A contact not heard from for ``max_age_s`` is dropped (:meth:`ContactTable.prune`).
 :meth:`ContactTable.vessels` gives every contact as a constant-velocity
-:class:`~usv_guidance.planner.traffic.Vessel` on the caller's time base (the time passed to
+:class:`~usv_guidance.planner.traffic.tracks.Vessel` on the caller's time base (the time passed to
 ``update``), which is what the rules planner predicts. Pure: the caller gives the time and the
 origin; nothing here reads a clock or a socket.
 """
@@ -42,7 +42,7 @@ import numpy as np
 
 from ..geo import latlon_to_ned
 from ..mavlink.codec import mavlink
-from ..planner.traffic import Vessel, course_vector
+from ..planner.traffic.tracks import Vessel, course_vector
 
 __all__ = ["AIS_VESSEL", "AT_REST_SUFFIX", "Contact", "ContactTable", "contact_from_ais"]
 

@@ -65,6 +65,7 @@ from ..scenario.mission import Mission, fence_from_items, goals_from_items
 from ..schema import bounded as _f  # short names: ServiceConfig's fields are mostly these
 from ..schema import bounded as _i
 from . import supervisor as sv
+from .ais_avoidance import Traffic, announce
 from .assist import AssistRules
 from .assisting import assist_mission
 from .backends.base import Setpoint, VehicleBackend, bearing_deg
@@ -72,7 +73,6 @@ from .events import Event, EventLog, json_safe, obstacle_shapes
 from .pacing import StepPacer
 from .readiness import arm_backoff, readiness
 from .setpoint import geofence, make_setpoint, pace, safe_carrot
-from .traffic import Traffic, announce
 from .vehicle import Clock, RoverMode, VehicleState
 
 __all__ = ["ServiceConfig", "GuidanceService", "RunReport", "LoopTimings", "Event", "safe_carrot"]

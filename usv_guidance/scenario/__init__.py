@@ -40,7 +40,7 @@ from ..geo import DEFAULT_ORIGIN, GeoOrigin, latlon_to_ned
 from ..planner.geometry import self_intersects, signed_area2
 from ..planner.obstacles import Obstacles
 from ..planner.settings import PlannerConfig
-from ..planner.traffic import Vessel
+from ..planner.traffic.tracks import Vessel
 from ..schema import Convert, from_mapping, load_yaml, replace_nested, show, to_float
 from .charts import chart_land
 from .mission import Mission

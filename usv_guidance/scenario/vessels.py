@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..geo import latlon_to_ned
-from ..planner.traffic import Vessel
+from ..planner.traffic.tracks import Vessel
 
 __all__ = ["VESSEL_KEYS", "MAX_MMSI", "parse_vessels"]
 

@@ -50,7 +50,7 @@ from typing import Any
 
 from ..geo import ned_to_latlon
 from ..mavlink.codec import mavlink
-from ..planner.traffic import Vessel, bearing_deg
+from ..planner.traffic.tracks import Vessel, bearing_deg
 
 __all__ = [
     "AIS_VESSEL_ID",

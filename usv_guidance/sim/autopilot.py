@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from ..planner.traffic import Vessel
+from ..planner.traffic.tracks import Vessel
 from ..scenario import DEFAULT_ORIGIN, GeoOrigin
 from . import telemetry
 from .ais import AIS_VESSEL_ID, STATIC_INTERVAL_S, AisSender

@@ -28,7 +28,7 @@ from ..errors import ConfigError, LinkError
 from ..mavlink.codec import MavlinkCodec
 from ..mavlink.connection import Endpoint, Transport, open_transport, parse_endpoint
 from ..mavlink.faults import FaultSpec, FaultyLink, models_for
-from ..planner.traffic import Vessel
+from ..planner.traffic.tracks import Vessel
 from ..scenario import DEFAULT_ORIGIN, Scenario, load_scenario
 from .autopilot import DT_US, Autopilot, Statustext
 from .config import SimConfig
@@ -124,7 +124,7 @@ class MockSitl:
     faults : link faults (:class:`~usv_guidance.mavlink.faults.FaultSpec`: loss, latency, jitter,
         duplicates, reordering, corruption, outages) on every link, both ways, in sim time and
         seeded by ``seed``, so they are exact at any speed-up (``usv-guidance sim --loss ...``).
-    vessels : other vessels (:class:`~usv_guidance.planner.traffic.Vessel`, scenario frame,
+    vessels : other vessels (:class:`~usv_guidance.planner.traffic.tracks.Vessel`, scenario frame,
         sim time from the start) instead of the scenario's own. AIS_VESSEL for them goes out as
         ArduPilot's AP_AIS sends it (``usv_guidance.sim.ais``): in the ADSB stream group, off by
         default on every link; REQUEST_DATA_STREAM for MAV_DATA_STREAM_ALL or

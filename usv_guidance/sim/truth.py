@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..planner.obstacles import Obstacles
-from ..planner.traffic import Vessel, positions_at
+from ..planner.traffic.tracks import Vessel, positions_at
 
 __all__ = ["TruthSample", "Collision", "VesselCollision", "TruthRecorder", "TRACK_FIELDS",
            "VESSEL_FIELDS"]

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .traffic import bearing_deg, cpa_tcpa
+from .tracks import bearing_deg, cpa_tcpa
 
 __all__ = [
     "SITUATIONS",

@@ -1,11 +1,11 @@
-"""The offline run with traffic: the kinematic run of :mod:`.kinematic`, with vessels in time.
+"""The offline run with traffic: the kinematic run of ``run_planner``, with vessels in time.
 
 Own ship is the paper's point vessel, one ``step_m`` per step at ``run.nominal_speed_mps``, so
 path point k is at t = k * step_m / nominal_speed_mps; the vessels move on their own tracks at
 the same times. :func:`run_with_traffic` wraps the named planner in :class:`ColregsPlanner`
 (``avoidance="colregs"``) or in the plain baseline :class:`PointRepulsionPlanner`
 (``"points"``), and returns the run with ``t``, ``vessel_tracks`` and the encounter events;
-:meth:`TrafficRun.plan_result` is the same run as a :class:`~.kinematic.RunResult`
+:meth:`TrafficRun.plan_result` is the same run as a kinematic ``RunResult``
 (:class:`TrafficResult`), so whatever reads an offline run reads this one too.
 """
 
@@ -17,13 +17,13 @@ from typing import Any
 
 import numpy as np
 
+from ..factory import make_planner
+from ..kinematic import RunResult, run_planner
+from ..obstacles import Obstacles
+from ..settings import PlannerConfig
+from .avoidance import ColregsPlanner, PointRepulsionPlanner
 from .colregs import ColregsConfig
-from .factory import make_planner
-from .kinematic import RunResult, run_planner
-from .obstacles import Obstacles
-from .settings import PlannerConfig
-from .traffic import Vessel, closest_approach, closest_approach_at, positions_at
-from .traffic_planner import ColregsPlanner, PointRepulsionPlanner
+from .tracks import Vessel, closest_approach, closest_approach_at, positions_at
 
 __all__ = ["AVOIDANCE", "TrafficRun", "TrafficResult", "run_with_traffic", "vessel_tracks"]
 

@@ -1,4 +1,4 @@
-"""Planners that share the water: any planner of :mod:`.factory`, wrapped to avoid moving vessels.
+"""Planners that share the water: any planner of ``make_planner``, wrapped to avoid moving vessels.
 
 Both wrappers compose a planner made by ``make_planner`` (its ``step`` gives the desired,
 static-obstacle-aware direction toward the goal) and never edit it; both keep every step clear
@@ -38,7 +38,10 @@ from typing import Any
 
 import numpy as np
 
-from .base import ApfPlanner
+from ..base import ApfPlanner
+from ..fence import Fence
+from ..interface import PlannerStep
+from ..obstacles import Obstacles
 from .colregs import (
     ColregsConfig,
     Encounter,
@@ -47,10 +50,7 @@ from .colregs import (
     required_action,
     stand_on_must_act,
 )
-from .fence import Fence
-from .interface import PlannerStep
-from .obstacles import Obstacles
-from .traffic import Vessel, bearing_deg, course_vector, cpa_tcpa, predict
+from .tracks import Vessel, bearing_deg, course_vector, cpa_tcpa, predict
 
 __all__ = ["EncounterEvent", "ColregsPlanner", "PointRepulsionPlanner"]
 

@@ -10,7 +10,7 @@ other vessels of one connection:
   origin, so a message before it is known is skipped);
 * :meth:`Traffic.wrap` puts :class:`AvoidingPlanner` around the mission's planner: each step it
   drops the stale contacts, and while there are contacts (or an encounter is still open) it
-  steps :class:`~usv_guidance.planner.traffic_planner.ColregsPlanner` on them, keeping
+  steps :class:`~usv_guidance.planner.traffic.avoidance.ColregsPlanner` on them, keeping
   ``colregs.min_cpa_m`` and never a step into a static obstacle or out of the fence; with no
   traffic it is the planner itself;
 * :func:`announce` says which of a step's events are traffic records, and the STATUSTEXT that
@@ -28,10 +28,10 @@ from typing import Any
 import numpy as np
 
 from ..planner.base import ApfPlanner
-from ..planner.colregs import ColregsConfig
 from ..planner.fence import Fence
 from ..planner.interface import PlannerStep
-from ..planner.traffic_planner import ColregsPlanner
+from ..planner.traffic.avoidance import ColregsPlanner
+from ..planner.traffic.colregs import ColregsConfig
 from .contacts import AIS_VESSEL, Contact, ContactTable
 
 __all__ = ["ContactEvent", "Traffic", "AvoidingPlanner", "announce"]
