@@ -7,6 +7,7 @@ where a flag the simulator never sets (COG, a name) is the point.
 from __future__ import annotations
 
 import asyncio
+import inspect
 import math
 from types import SimpleNamespace
 from typing import Any
@@ -24,6 +25,7 @@ from usv_guidance.mavlink.codec import mavlink
 from usv_guidance.mavlink.connection import parse_endpoint
 from usv_guidance.planner.factory import make_planner
 from usv_guidance.planner.fence import Fence
+from usv_guidance.planner.interface import Planner
 from usv_guidance.planner.obstacles import Obstacles
 from usv_guidance.planner.settings import PlannerConfig
 from usv_guidance.planner.traffic.colregs import ColregsConfig
@@ -132,6 +134,12 @@ def test_without_contacts_the_mission_planner_steps_alone() -> None:
     a = alone.step(np.zeros(2), heading=0.0, speed=2.0, t=0.0)
     b = wrapped.step(np.zeros(2), heading=0.0, speed=2.0, t=0.0)
     assert np.array_equal(a.direction, b.direction) and b.events == ()
+
+
+def test_the_wrapped_planner_is_a_planner_with_the_one_step_signature() -> None:
+    wrapped = planner(Traffic())
+    assert isinstance(wrapped, Planner) and wrapped.name == "improved"
+    assert inspect.signature(type(wrapped).step) == inspect.signature(Planner.step)
 
 
 def test_a_head_on_contact_is_logged_announced_and_passed_to_starboard() -> None:

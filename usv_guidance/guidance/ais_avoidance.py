@@ -136,6 +136,8 @@ class AvoidingPlanner:
 
     def step(self, position: Any, *, heading: float | None = None, speed: float | None = None,
              t: float | None = None, step_m: float | None = None) -> PlannerStep:
+        """One step as :meth:`~usv_guidance.planner.interface.Planner.step`, the contacts'
+        changes first among its events."""
         q = np.asarray(position, dtype=float).reshape(2)
         now = 0.0 if t is None else float(t)
         told = self.traffic.changes(now, q)

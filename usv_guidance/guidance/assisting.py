@@ -34,6 +34,7 @@ import numpy as np
 
 from ..errors import CommandRejected, ConfigError
 from ..planner.factory import make_planner
+from ..planner.interface import Planner
 from ..planner.obstacles import Obstacles
 from ..planner.visibility import VisibilityGraph
 from ..scenario.mission import Mission
@@ -258,8 +259,8 @@ class _Assist:
         bends = await self._detour(svc.backend.state.position_ned, goal)
         bend = 0
         try:
-            planner = make_planner(svc.planner_name, self.pcfg, svc._obstacles, bends[0],
-                                   seed=svc.seed)
+            planner: Planner = make_planner(svc.planner_name, self.pcfg, svc._obstacles,
+                                            bends[0], seed=svc.seed)
         except ValueError as exc:
             raise ConfigError("<service>", "planner", str(exc)) from None
         pacer = StepPacer(float(self.pcfg.step_m))

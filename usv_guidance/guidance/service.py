@@ -59,6 +59,7 @@ from ..errors import CommandRejected, ConfigError, UsvGuidanceError
 from ..mavlink.codec import mavlink
 from ..planner.factory import PLANNERS, make_planner
 from ..planner.fence import Fence
+from ..planner.interface import Planner, PlannerStep
 from ..planner.obstacles import Obstacles
 from ..scenario.charts import chart_land
 from ..scenario.mission import Mission, fence_from_items, goals_from_items
@@ -778,7 +779,7 @@ class GuidanceService:
         self._say(f"usv-guidance: mission {mission.name}, {len(mission.goals)} leg(s)")
         await self._ticks(planner, mission, pcfg)
 
-    async def _ticks(self, planner: Any, mission: Mission, pcfg: Any) -> None:
+    async def _ticks(self, planner: Planner, mission: Mission, pcfg: Any) -> None:
         """One planner step each time the boat has covered the planner's ``step_m``
         (:class:`StepPacer`), at once when it is within the goal tolerance."""
         tolerance = float(pcfg.goal_tolerance_m)
@@ -825,8 +826,8 @@ class GuidanceService:
                 pacer.now()  # plan the next leg at once
                 progress = _LegProgress(progress.limit_s)
 
-    async def plan_step(self, planner: Any, s: VehicleState, goal: np.ndarray, leg: int,
-                        pcfg: Any) -> Any:
+    async def plan_step(self, planner: Planner, s: VehicleState, goal: np.ndarray, leg: int,
+                        pcfg: Any) -> PlannerStep:
         """One planner tick from the boat's state ``s`` toward ``goal``: the step (its escape
         events recorded against ``leg``) and, unless it reached the goal, its setpoint made the
         streamed target, with the pace near obstacles. The seam every steering loop uses (the
@@ -850,7 +851,7 @@ class GuidanceService:
             self._pace(pos)
         return step
 
-    def _make_setpoint(self, pos: np.ndarray, step: Any, goal: np.ndarray,
+    def _make_setpoint(self, pos: np.ndarray, step: PlannerStep, goal: np.ndarray,
                        heading_deg: float | None = None, pcfg: Any = None) -> Setpoint | None:
         turn = (self.planner_config if pcfg is None else pcfg).max_turn_deg
         return make_setpoint(self.config, pos, step, goal, heading_deg,

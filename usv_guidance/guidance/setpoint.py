@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..planner.fence import Fence
+from ..planner.interface import PlannerStep
 from ..planner.obstacles import Obstacles
 from .backends.base import Setpoint
 
@@ -96,7 +97,7 @@ def cruise_speed(cfg: Any) -> float:
     return float(min(cfg.cruise_speed_m_s, cfg.max_speed_m_s))
 
 
-def make_setpoint(cfg: Any, pos: np.ndarray, step: Any, goal: np.ndarray,
+def make_setpoint(cfg: Any, pos: np.ndarray, step: PlannerStep, goal: np.ndarray,
                   heading_deg: float | None, *, obstacles: Obstacles, fence: Fence,
                   max_turn_deg: float) -> Setpoint | None:
     """The setpoint for one planner ``step`` (``direction``, ``mode``, ``next_point``) from

@@ -96,16 +96,9 @@ class ApfPlanner:
 
     def step(self, position: Any, *, heading: float | None = None, speed: float | None = None,
              t: float | None = None, step_m: float | None = None) -> PlannerStep:
-        """One planner step from ``position`` (2,) [n, e] m.
-
-        ``heading`` (degrees, bearing from north toward east), when given, is the vessel's
-        actual heading: the improved planner limits the commanded turn to ``max_turn_deg`` from
-        it (without it, from the last commanded direction, which is the heading in the
-        offline kinematic run). ``speed`` (m/s) is accepted for callers that know it and is
-        not used yet: the step length already comes as ``step_m``. ``t`` (s) stamps events
-        (the call index when None); ``step_m`` is the travel per call (the config's
-        ``step_m`` when None).
-        """
+        """One step as :meth:`~.interface.Planner.step`: the improved planner limits the
+        commanded turn to ``max_turn_deg`` from the heading; ``speed`` is accepted for callers
+        that know it and is not used yet (the step length already comes as ``step_m``)."""
         cfg = self.config
         q = as_point(position)
         self._k += 1

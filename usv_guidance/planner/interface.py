@@ -1,14 +1,21 @@
-"""What every planner gives back from a step: :class:`PlannerStep`."""
+"""What every planner is to its driver: :class:`Planner`, stepped into :class:`PlannerStep`\\ s.
+
+The kinematic run, the service's missions and AUTO-assist drive a planner through
+:class:`Planner` alone, so any of them can step the improved, traditional or SA planner, or a
+wrapper around one (the traffic planners of :mod:`usv_guidance.planner.traffic.avoidance`, the
+service's AIS :class:`~usv_guidance.guidance.ais_avoidance.AvoidingPlanner`).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from .escape import EscapeEvent
 
-__all__ = ["PlannerStep"]
+__all__ = ["Planner", "PlannerStep"]
 
 
 @dataclass(frozen=True)
@@ -30,3 +37,29 @@ class PlannerStep:
     enclosure: float
     reached: bool
     events: tuple[EscapeEvent, ...]
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """A planner as its driver sees it: a name, the current goal to set, and a step.
+
+    Not thread-safe; one instance per vessel.
+    """
+
+    name: str
+
+    def set_goal(self, goal: Any) -> None:
+        """Start the next leg toward ``goal`` (2,) [n, e] m."""
+        ...
+
+    def step(self, position: Any, *, heading: float | None = None, speed: float | None = None,
+             t: float | None = None, step_m: float | None = None) -> PlannerStep:
+        """One planner step from ``position`` (2,) [n, e] m.
+
+        ``heading`` (degrees, bearing from north toward east), when given, is the vessel's
+        actual heading (without it, the last commanded direction, which is the heading in the
+        offline kinematic run); ``speed`` (m/s) own speed where the planner uses it; ``t`` (s)
+        stamps events (the call index when None); ``step_m`` is the travel per call (the
+        config's ``step_m`` when None).
+        """
+        ...

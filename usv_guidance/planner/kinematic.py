@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from .base import ApfPlanner
 from .escape import EscapeEvent
 from .factory import make_planner
+from .interface import Planner
 from .metrics import collisions, path_length, smoothness
 from .obstacles import Obstacles
 from .settings import PlannerConfig
@@ -91,7 +91,7 @@ def run(name: str, config: PlannerConfig, obstacles: Obstacles, start: Any, goal
     return run_planner(planner, config, obstacles, start, g)
 
 
-def run_planner(planner: ApfPlanner, config: PlannerConfig, obstacles: Obstacles, start: Any,
+def run_planner(planner: Planner, config: PlannerConfig, obstacles: Obstacles, start: Any,
                 goals: np.ndarray) -> RunResult:
     """Step ``planner`` from ``start`` until the last goal, the budget or no progress."""
     q = np.array(start, dtype=float).reshape(2)

@@ -135,8 +135,9 @@ class _TrafficPlanner:
 
     def step(self, position: Any, *, heading: float | None = None, speed: float | None = None,
              t: float | None = None, step_m: float | None = None) -> PlannerStep:
-        """One step as :meth:`Planner.step`; ``speed`` (m/s, the nominal speed when None) is
-        own speed for the prediction, ``t`` (s) the time the vessels are predicted at."""
+        """One step as :meth:`~usv_guidance.planner.interface.Planner.step`; ``speed`` (m/s,
+        the nominal speed when None) is own speed for the prediction, ``t`` (s) the time the
+        vessels are predicted at."""
         cfg = self.base.config
         q = np.asarray(position, dtype=float).reshape(2)
         self._k += 1
