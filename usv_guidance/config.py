@@ -10,13 +10,14 @@ rejected, and every failure is a :class:`ConfigError` naming the file and the do
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import importlib.util
 from pathlib import Path
-from typing import Any
 
 from .errors import ConfigError
+from .guidance.service import ServiceConfig
+from .planner.settings import PlannerConfig
+from .planner.traffic.colregs import ColregsConfig
 from .schema import from_mapping, load_yaml
+from .sim.config import SimConfig
 
 __all__ = ["Config", "load_config", "default_config_path"]
 
@@ -29,26 +30,13 @@ def default_config_path() -> Path:
 
 
 # ---------------------------------------------------------------------- the whole config
-def _section_types() -> dict[str, type]:
-    """The top-level sections and the dataclass each one loads into (imported lazily)."""
-    out: dict[str, type] = {}
-    for name, (module, attr) in _SECTIONS.items():
-        try:
-            mod = importlib.import_module(module, __package__)
-        except ModuleNotFoundError as exc:
-            if exc.name == importlib.util.resolve_name(module, __package__):
-                continue  # that section's owner is not built yet: the section loads as None
-            raise
-        out[name] = getattr(mod, attr)
-    return out
-
-
-# section -> (module, dataclass). Each module owns its section's schema and defaults.
-_SECTIONS = {
-    "planner": (".planner.settings", "PlannerConfig"),
-    "service": (".guidance.service", "ServiceConfig"),
-    "sim": (".sim.config", "SimConfig"),
-    "colregs": (".planner.traffic.colregs", "ColregsConfig"),
+# section -> the dataclass it loads into. Each owner module holds its section's schema and
+# defaults.
+_SECTIONS: dict[str, type] = {
+    "planner": PlannerConfig,
+    "service": ServiceConfig,
+    "sim": SimConfig,
+    "colregs": ColregsConfig,
 }
 
 
@@ -56,11 +44,11 @@ _SECTIONS = {
 class Config:
     """The parsed config: one dataclass per section, plus where it came from."""
 
-    planner: Any
-    service: Any
-    sim: Any
+    planner: PlannerConfig
+    service: ServiceConfig
+    sim: SimConfig
     source: str = "<defaults>"
-    colregs: Any = None
+    colregs: ColregsConfig = dataclasses.field(default_factory=ColregsConfig)
 
 
 def load_config(path: str | Path | None = None) -> Config:
@@ -68,13 +56,9 @@ def load_config(path: str | Path | None = None) -> Config:
     src_path = Path(path) if path is not None else default_config_path()
     source = str(path) if path is not None else str(src_path)
     data = load_yaml(src_path)
-    sections = _section_types()
     for name in data:
         if name not in _SECTIONS:
             raise ConfigError(source, str(name), f"unknown section (known: {', '.join(_SECTIONS)})")
-    built = {name: None for name in _SECTIONS}
-    built.update(
-        (name, from_mapping(cls, data.get(name), source=source, key=name))
-        for name, cls in sections.items()
-    )
+    built = {name: from_mapping(cls, data.get(name), source=source, key=name)
+             for name, cls in _SECTIONS.items()}
     return Config(source=source, **built)

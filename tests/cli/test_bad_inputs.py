@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 from usv_guidance.cli import build_parser
-from usv_guidance.config import _SECTIONS, _section_types, load_config
+from usv_guidance.config import load_config
 from usv_guidance.errors import ConfigError
 from usv_guidance.mavlink.connection import free_udp_port
 from usv_guidance.scenario import load_scenario
@@ -159,9 +159,6 @@ def test_corpus_matches_table() -> None:
 # ------------------------------------------------------------------------------ the loaders
 def _load(path: Path) -> object:
     if _kind(path.name) == "config":
-        section = EXPECT[path.name].split(".")[0]
-        if section in _SECTIONS and section not in _section_types():
-            pytest.skip(f"the {section} section's module is not built yet")
         return load_config(path)
     return load_scenario(path)
 

@@ -30,6 +30,7 @@ from ..mavlink.codec import load_signing_key
 from ..mavlink.connection import Endpoint, Transport, parse_endpoint
 from ..mavlink.tlog import TlogWriter
 from ..planner.factory import PLANNERS
+from ..planner.settings import PlannerConfig
 from ..scenario import Scenario, load_mission, mission_from_scenario
 from ..scenario.mission import Mission
 from ..schema import replace_nested
@@ -50,7 +51,7 @@ class Session:
     config: Config
     endpoint: Endpoint | None
     mission: Mission | None
-    planner_config: Any
+    planner_config: PlannerConfig
     planner: str
     backend: str
     seed: int

@@ -62,7 +62,7 @@ def plan(
     base = full.planner if full is not None else config
     planner_cfg = replace_nested(base, sc.planner_overrides, source=sc.source, key="planner")
     if sc.vessels:
-        colregs = (full.colregs if full is not None else None) or ColregsConfig()
+        colregs = full.colregs if full is not None else ColregsConfig()
         return run_with_traffic(planner, planner_cfg, sc.obstacles, sc.start, sc.goals,
                                 sc.vessels, colregs=colregs, seed=seed).plan_result()
     return run(planner, planner_cfg, sc.obstacles, sc.start, sc.goals, seed=seed)
