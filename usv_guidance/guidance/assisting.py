@@ -36,6 +36,7 @@ from ..errors import CommandRejected, ConfigError
 from ..planner.factory import make_planner
 from ..planner.interface import Planner
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
 from ..planner.visibility import VisibilityGraph
 from ..scenario.mission import Mission
 from . import supervisor as sv
@@ -339,7 +340,7 @@ class _Assist:
 
 
 async def assist_mission(svc: GuidanceService, *, rules: AssistRules, obstacles: Extra,
-                         arm: bool, auto: bool, planner_config: Any) -> None:
+                         arm: bool, auto: bool, planner_config: PlannerConfig) -> None:
     """Assist the autopilot's current mission to its end (see the module docstring); the
     figures go to ``svc.report.assist``."""
     a = _Assist(svc, rules, obstacles, planner_config)

@@ -61,6 +61,7 @@ from ..planner.factory import PLANNERS, make_planner
 from ..planner.fence import Fence
 from ..planner.interface import Planner, PlannerStep
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
 from ..scenario.charts import chart_land
 from ..scenario.mission import Mission, fence_from_items, goals_from_items
 from ..schema import bounded as _f  # short names: ServiceConfig's fields are mostly these
@@ -272,7 +273,7 @@ class GuidanceService:
     def __init__(
         self,
         config: ServiceConfig,
-        planner_config: Any,
+        planner_config: PlannerConfig,
         backend: VehicleBackend,
         *,
         mission: Mission | None = None,
@@ -368,7 +369,7 @@ class GuidanceService:
             self._tasks[name] = task
 
     async def fly(self, mission: Mission, *, arm: bool = False, set_guided: bool = False,
-                  planner_config: Any = None) -> RunReport:
+                  planner_config: PlannerConfig | None = None) -> RunReport:
         """Fly ``mission`` to its end; its :class:`RunReport` (outcome "reached", "aborted",
         "stopped" or "failed"). ``set_guided``/``arm``: select GUIDED / arm first (else wait,
         up to ``ready_timeout_s``, for the operator to). ``planner_config``: this mission's
@@ -379,7 +380,8 @@ class GuidanceService:
                                             planner_config=planner_config))
 
     async def assist(self, *, obstacles: Obstacles | Sequence[Mission] | None = None,
-                     arm: bool = False, auto: bool = False, planner_config: Any = None
+                     arm: bool = False, auto: bool = False,
+                     planner_config: PlannerConfig | None = None
                      ) -> RunReport:
         """AUTO-assist the autopilot's current mission to its end (:mod:`.assisting`):
         ``obstacles`` beside the autopilot's fence (missions: theirs, moved into the EKF's
@@ -391,7 +393,7 @@ class GuidanceService:
         return await self._flight(assist_mission(
             self, rules=AssistRules.from_config(self.config),
             obstacles=obstacles if obstacles is not None else Obstacles(), arm=arm, auto=auto,
-            planner_config=self.planner_config if planner_config is None else planner_config))
+            planner_config=self._planner_config(planner_config)))
 
     async def _flight(self, coro: Any) -> RunReport:
         """Run one mission's coroutine until it ends or the connection does."""
@@ -751,9 +753,9 @@ class GuidanceService:
         return origin
 
     async def _fly(self, mission: Mission, *, arm: bool, set_guided: bool,
-                   planner_config: Any = None) -> None:
+                   planner_config: PlannerConfig | None = None) -> None:
         cfg = self.config
-        pcfg = self.planner_config if planner_config is None else planner_config
+        pcfg = self._planner_config(planner_config)
         await self._link_up()
         mission = await self._prepare(mission)
         self.report.legs = len(mission.goals)
@@ -779,7 +781,7 @@ class GuidanceService:
         self._say(f"usv-guidance: mission {mission.name}, {len(mission.goals)} leg(s)")
         await self._ticks(planner, mission, pcfg)
 
-    async def _ticks(self, planner: Planner, mission: Mission, pcfg: Any) -> None:
+    async def _ticks(self, planner: Planner, mission: Mission, pcfg: PlannerConfig) -> None:
         """One planner step each time the boat has covered the planner's ``step_m``
         (:class:`StepPacer`), at once when it is within the goal tolerance."""
         tolerance = float(pcfg.goal_tolerance_m)
@@ -827,7 +829,7 @@ class GuidanceService:
                 progress = _LegProgress(progress.limit_s)
 
     async def plan_step(self, planner: Planner, s: VehicleState, goal: np.ndarray, leg: int,
-                        pcfg: Any) -> PlannerStep:
+                        pcfg: PlannerConfig) -> PlannerStep:
         """One planner tick from the boat's state ``s`` toward ``goal``: the step (its escape
         events recorded against ``leg``) and, unless it reached the goal, its setpoint made the
         streamed target, with the pace near obstacles. The seam every steering loop uses (the
@@ -851,9 +853,15 @@ class GuidanceService:
             self._pace(pos)
         return step
 
+    def _planner_config(self, planner_config: PlannerConfig | None) -> PlannerConfig:
+        """A mission's planner section: its own (e.g. with the mission's overrides), else the
+        service's."""
+        return self.planner_config if planner_config is None else planner_config
+
     def _make_setpoint(self, pos: np.ndarray, step: PlannerStep, goal: np.ndarray,
-                       heading_deg: float | None = None, pcfg: Any = None) -> Setpoint | None:
-        turn = (self.planner_config if pcfg is None else pcfg).max_turn_deg
+                       heading_deg: float | None = None, pcfg: PlannerConfig | None = None
+                       ) -> Setpoint | None:
+        turn = self._planner_config(pcfg).max_turn_deg
         return make_setpoint(self.config, pos, step, goal, heading_deg,
                              obstacles=self._obstacles, fence=self._geofence,
                              max_turn_deg=float(turn))
