@@ -1,9 +1,13 @@
 """The shared plane-geometry primitives against hand-worked cases."""
 
+import math
+
 import numpy as np
+import pytest
 
 from usv_guidance.planner.geometry import (
     PointOutlines,
+    bearing_deg,
     crossings,
     inside_outline,
     outline_distance,
@@ -13,6 +17,8 @@ from usv_guidance.planner.geometry import (
     segment_segment_distance,
     self_intersects,
     signed_area2,
+    wrap_180,
+    wrap_pi,
 )
 
 SQUARE = np.array([[0.0, 0.0], [0.0, 10.0], [10.0, 10.0], [10.0, 0.0]])
@@ -113,3 +119,22 @@ def test_segment_segment_distance_crossing_parallel_apart():
                                                np.array([10.0, 2.0])), 2.0)
     assert np.isclose(segment_segment_distance(a, b, np.array([13.0, 4.0]),
                                                np.array([20.0, 4.0])), 5.0)
+
+
+def test_bearing_is_the_compass_bearing_of_an_ne_vector_for_one_or_many() -> None:
+    ne = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0], [1.0, -1.0], [0.0, 0.0]])
+    assert bearing_deg(ne) == pytest.approx([0.0, 90.0, 180.0, 270.0, 315.0, 0.0])
+    assert float(bearing_deg((-1.0, -1.0))) == pytest.approx(225.0)
+
+
+@pytest.mark.parametrize(("deg", "want"), [(0.0, 0.0), (180.0, -180.0), (-180.0, -180.0),
+                                           (190.0, -170.0), (-190.0, 170.0), (725.0, 5.0)])
+def test_wrap_180_takes_degrees_into_a_half_turn_either_side(deg: float, want: float) -> None:
+    assert wrap_180(deg) == pytest.approx(want)
+    assert wrap_pi(math.radians(deg)) == pytest.approx(math.radians(want))
+
+
+def test_the_wraps_take_floats_to_floats_and_arrays_to_arrays() -> None:
+    assert isinstance(wrap_180(190.0), float) and isinstance(wrap_pi(4.0), float)
+    assert wrap_180(np.array([350.0, -350.0])) == pytest.approx([-10.0, 10.0])
+    assert wrap_pi(np.array([3 * math.pi / 2])) == pytest.approx([-math.pi / 2])

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from usv_guidance.planner.factory import make_planner
+from usv_guidance.planner.geometry import bearing_deg
 from usv_guidance.planner.metrics import collisions
 from usv_guidance.planner.obstacles import Obstacles
 from usv_guidance.planner.settings import PlannerConfig
@@ -16,7 +17,6 @@ from usv_guidance.planner.traffic.colregs import ColregsConfig
 from usv_guidance.planner.traffic.run import run_with_traffic
 from usv_guidance.planner.traffic.tracks import (
     Vessel,
-    bearing_deg,
     closest_approach,
     cpa_tcpa,
     positions_at,

@@ -17,7 +17,6 @@ so whoever drives the boat connects to :attr:`RunningSitl.url`; SERIAL1/2 are ex
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import signal
 import socket
@@ -30,6 +29,7 @@ from pathlib import Path
 
 from ..errors import UsvGuidanceError
 from ..geo import ned_to_latlon
+from ..planner.geometry import bearing_deg
 from ..scenario import DEFAULT_ORIGIN, Scenario
 
 __all__ = ["ENV_VAR", "BOAT_PARM", "DEFAULT_HOME", "ArduPilotSitlError", "RunningSitl",
@@ -124,7 +124,7 @@ def scenario_home(sc: Scenario) -> tuple[float, float, float, float]:
     o = sc.origin or DEFAULT_ORIGIN
     lat, lon = ned_to_latlon(sc.start[0], sc.start[1], o.lat, o.lon)
     d = sc.goals[0] - sc.start
-    return float(lat), float(lon), float(o.alt), math.degrees(math.atan2(d[1], d[0])) % 360
+    return float(lat), float(lon), float(o.alt), float(bearing_deg(d))
 
 
 def _parse_home(home: Sequence[float]) -> tuple[float, float, float, float]:

@@ -44,12 +44,13 @@ from typing import Any
 
 import numpy as np
 
+from ..planner.geometry import bearing_deg, wrap_180
 from ..planner.metrics import path_length
 from ..planner.obstacles import Obstacles
 from ..planner.settings import PlannerConfig
 from ..planner.traffic.colregs import ColregsConfig, situation
 from ..planner.traffic.run import AVOIDANCE, TrafficRun, run_with_traffic
-from ..planner.traffic.tracks import Vessel, bearing_deg, course_vector
+from ..planner.traffic.tracks import Vessel, course_vector
 
 __all__ = [
     "OWN_SPEED",
@@ -191,7 +192,7 @@ def _side_ok(sit: str, run: TrafficRun, i: int) -> bool | None:
         legs = legs[np.linalg.norm(legs, axis=1) > 1e-9]
         if not len(legs):
             return True
-        port = (bearing_deg(legs) - course0 + 180.0) % 360.0 - 180.0
+        port = wrap_180(bearing_deg(legs) - course0)
         return bool(port.min() >= -_PORT_TOLERANCE_DEG)
     return None
 

@@ -35,8 +35,9 @@ from typing import Any
 
 import numpy as np
 
+from ..api.ardupilot import scenario_home
 from ..errors import ConfigError
-from ..geo import latlon_to_ned, ned_to_latlon
+from ..geo import latlon_to_ned
 from ..scenario import DEFAULT_ORIGIN, Scenario, load_scenario
 from ..sim import SimConfig
 from ..sim.server import MockSitl
@@ -359,14 +360,6 @@ def _recorder(url: str) -> Iterator[_Link]:
         stop.set()
         th.join(10)
         link.close()
-
-
-def scenario_home(sc: Scenario) -> tuple[float, float, float, float]:
-    """SITL's --home: the scenario's start, facing its first goal (as the mock boots)."""
-    o = sc.origin or DEFAULT_ORIGIN
-    lat, lon = ned_to_latlon(sc.start[0], sc.start[1], o.lat, o.lon)
-    d = sc.goals[0] - sc.start
-    return float(lat), float(lon), o.alt, math.degrees(math.atan2(d[1], d[0])) % 360
 
 
 def fly_real_mission(name: str, launch: Launcher, speedup: float = SPEEDUP

@@ -59,6 +59,7 @@ from ..errors import CommandRejected, ConfigError, UsvGuidanceError
 from ..mavlink.codec import mavlink
 from ..planner.factory import PLANNERS, make_planner
 from ..planner.fence import Fence
+from ..planner.geometry import bearing_deg
 from ..planner.interface import Planner, PlannerStep
 from ..planner.obstacles import Obstacles
 from ..planner.settings import PlannerConfig
@@ -70,7 +71,7 @@ from . import supervisor as sv
 from .ais_avoidance import Traffic, announce
 from .assist import AssistRules
 from .assisting import assist_mission
-from .backends.base import Setpoint, VehicleBackend, bearing_deg
+from .backends.base import Setpoint, VehicleBackend
 from .events import Event, EventLog, json_safe, obstacle_shapes
 from .pacing import StepPacer
 from .readiness import arm_backoff, readiness

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..planner.fence import Fence
+from ..planner.geometry import wrap_pi
 from ..planner.interface import PlannerStep
 from ..planner.obstacles import Obstacles
 from .backends.base import Setpoint
@@ -83,7 +84,7 @@ def limit_turn(direction: np.ndarray, heading_deg: float | None,
     if heading_deg is None or not np.any(direction):
         return direction
     h = math.radians(heading_deg)
-    off = (math.atan2(direction[1], direction[0]) - h + math.pi) % (2 * math.pi) - math.pi
+    off = wrap_pi(math.atan2(direction[1], direction[0]) - h)
     limit = math.radians(max_turn_deg)
     if abs(off) <= limit:
         return direction

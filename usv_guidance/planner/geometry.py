@@ -16,9 +16,15 @@ Two ways of handing over polygons:
   nearer than a real edge's end, so polygons of different vertex counts pack.
 
 Distances go point first: ``point_segment_distance(p, a, b)``.
+
+Bearings are compass bearings of [n, e] vectors (0 north, 90 east): :func:`bearing_deg`;
+differences of angles come back to a half turn either side by :func:`wrap_180` (degrees) and
+:func:`wrap_pi` (radians). Both work on floats and on arrays alike.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -36,9 +42,13 @@ __all__ = [
     "PointOutlines",
     "signed_area2",
     "self_intersects",
+    "bearing_deg",
+    "wrap_180",
+    "wrap_pi",
 ]
 
 EPS = 1e-12
+_TWO_PI = 2.0 * np.pi
 
 
 def cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -217,3 +227,21 @@ def self_intersects(polygon: np.ndarray) -> bool:
     o3 = np.sign(cross(rj, a[i] - a[j]))
     o4 = np.sign(cross(rj, b[i] - a[j]))
     return bool(((o1 * o2 < 0) & (o3 * o4 < 0)).any())
+
+
+# ---------------------------------------------------------------------- bearings and angles
+def bearing_deg(v: Any) -> np.ndarray:
+    """(...,) compass bearing in [0, 360) degrees of [n, e] vectors (..., 2); 0 for a zero
+    vector."""
+    v = np.asarray(v, dtype=float)
+    return np.degrees(np.arctan2(v[..., 1], v[..., 0])) % 360.0
+
+
+def wrap_180(deg: Any) -> Any:
+    """An angle (float or array) in degrees, taken into [-180, 180)."""
+    return (deg + 180.0) % 360.0 - 180.0
+
+
+def wrap_pi(rad: Any) -> Any:
+    """An angle (float or array) in radians, taken into [-pi, pi)."""
+    return (rad + np.pi) % _TWO_PI - np.pi

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import wrap_pi
 from .obstacles import Obstacles
 
 __all__ = ["path_length", "headings", "heading_changes", "smoothness", "collisions",
@@ -31,7 +32,7 @@ def headings(path: np.ndarray) -> np.ndarray:
 def heading_changes(path: np.ndarray) -> np.ndarray:
     """(S - 1,) absolute heading change between consecutive segments, radians in [0, pi]."""
     h = headings(path)
-    return np.abs((np.diff(h) + np.pi) % (2.0 * np.pi) - np.pi)
+    return np.abs(wrap_pi(np.diff(h)))
 
 
 def smoothness(path: np.ndarray) -> tuple[float, float]:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import wrap_pi
 from .obstacles import Obstacles
 
 __all__ = ["Sector", "is_trapped", "enclosure_score", "free_sector", "bearings", "READINGS",
@@ -207,10 +208,6 @@ def _gaps(sorted_b: np.ndarray) -> np.ndarray:
     return np.diff(np.append(sorted_b, sorted_b[0] + _TWO_PI))
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % _TWO_PI - np.pi
-
-
 def _boundary_samples(q: np.ndarray, obstacles: Obstacles, idx: np.ndarray,
                       rho0: float) -> tuple[np.ndarray, np.ndarray]:
     """Polygon boundary points within rho0 of q: (obstacle index (S,), bearing (S,)).
@@ -252,7 +249,7 @@ def _extents(
         # repeats change no extent. Offsets of every vertex bearing from the nearest-point one.
         verts = obstacles.edges(idx[~circ] - nc)[0]
         rel = verts - q
-        ang = _wrap(np.arctan2(rel[..., 1], rel[..., 0]) - b[~circ][:, None])
+        ang = wrap_pi(np.arctan2(rel[..., 1], rel[..., 0]) - b[~circ][:, None])
         lo[~circ] = np.minimum(ang.min(-1), 0.0)
         hi[~circ] = np.maximum(ang.max(-1), 0.0)
     return lo, hi

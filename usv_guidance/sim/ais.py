@@ -50,7 +50,8 @@ from typing import Any
 
 from ..geo import ned_to_latlon
 from ..mavlink.codec import mavlink
-from ..planner.traffic.tracks import Vessel, bearing_deg
+from ..planner.geometry import bearing_deg
+from ..planner.traffic.tracks import Vessel
 
 __all__ = [
     "AIS_VESSEL_ID",

@@ -19,16 +19,11 @@ import numpy as np
 
 from .config import DisturbanceConfig, PlantConfig
 
-__all__ = ["BoatState", "Plant", "Disturbances", "wrap_pi", "wrap_2pi", "G", "DT_US"]
+__all__ = ["BoatState", "Plant", "Disturbances", "wrap_2pi", "G", "DT_US"]
 
 G = 9.80665
 DT_US = 20_000  # one 50 Hz tick of the autopilot and the plant
 _TWO_PI = 2.0 * math.pi
-
-
-def wrap_pi(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % _TWO_PI - math.pi
 
 
 def wrap_2pi(a: float) -> float:

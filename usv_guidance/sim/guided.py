@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from .dynamics import wrap_pi
+from ..planner.geometry import wrap_pi
 from .gcs import ACCEPTED, DENIED, FAILED, INFO, WARNING, Msg, mission_ack
 from .location import valid_latlon
 from .mission import GLOBAL_FRAMES

@@ -24,7 +24,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .dynamics import G, wrap_pi
+from ..planner.geometry import wrap_pi
+from .dynamics import G
 from .params import ParamTable
 
 __all__ = ["Navigator", "NavLimits", "Estimate", "sqrt_controller"]

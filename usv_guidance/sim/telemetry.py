@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from ..planner.geometry import wrap_pi
 from ..scenario import GeoOrigin
-from .dynamics import wrap_pi
 from .location import ne_to_latlon
 from .modes import AUTO, AUTOPILOT_MODES, HOLD, INITIALISING, MANUAL_INPUT
 from .nav import Estimate

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 from abc import ABC, abstractmethod
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
@@ -234,6 +233,3 @@ class VehicleBackend(ABC):
         return {"setpoints_sent": self.setpoints_sent}
 
 
-def bearing_deg(vec: np.ndarray) -> float:
-    """Compass bearing (0 = north, clockwise) of an [n, e] vector, 0..360."""
-    return math.degrees(math.atan2(float(vec[1]), float(vec[0]))) % 360.0

@@ -40,6 +40,7 @@ import numpy as np
 
 from ..base import ApfPlanner
 from ..fence import Fence
+from ..geometry import bearing_deg, wrap_180
 from ..interface import PlannerStep
 from ..obstacles import Obstacles
 from .colregs import (
@@ -50,7 +51,7 @@ from .colregs import (
     required_action,
     stand_on_must_act,
 )
-from .tracks import Vessel, bearing_deg, course_vector, cpa_tcpa, predict
+from .tracks import Vessel, course_vector, cpa_tcpa, predict
 
 __all__ = ["EncounterEvent", "ColregsPlanner", "PointRepulsionPlanner"]
 
@@ -285,7 +286,7 @@ class ColregsPlanner(_TrafficPlanner):
                                           tcpa[i], rng[i]))
                 continue
             if act.role == "stand_on" and not act.acting:
-                turned = abs((other_course - act.other_course0 + 180.0) % 360.0 - 180.0)
+                turned = abs(wrap_180(other_course - act.other_course0))
                 if stand_on_must_act(float(cpa[i]), float(tcpa[i]), turned > cfg.altered_deg,
                                      cfg):
                     act.acting = True
@@ -317,7 +318,7 @@ class ColregsPlanner(_TrafficPlanner):
         courses = (want + offs) % 360.0
         dirs = course_vector(courses)  # (C, 2)
         now = float(bearing_deg(heading))
-        pick = (np.abs(_wrap(courses - now)) <= base_cfg.max_turn_deg + 1e-9) & self._free(
+        pick = (np.abs(wrap_180(courses - now)) <= base_cfg.max_turn_deg + 1e-9) & self._free(
             q, dirs, step)
         if not pick.any():
             pick = np.ones(len(dirs), dtype=bool)  # the caller falls back to the base step
@@ -327,7 +328,7 @@ class ColregsPlanner(_TrafficPlanner):
         # cannot pass wide enough, the wide pass wins (rule 2(b), 17(b)).
         wrong_side = np.zeros(len(dirs))
         for _, a in acting:
-            rel_course = _wrap(courses - a.onset_course)
+            rel_course = wrap_180(courses - a.onset_course)
             if a.action == "alter_port":
                 wrong_side += rel_course > 0.5 * cfg.probe_deg
             elif a.action != "keep_clear":
@@ -376,8 +377,3 @@ class ColregsPlanner(_TrafficPlanner):
                 cost += _SIDE_PENALTY * ahead
         cost = np.where(pick, cost, np.inf)
         return dirs[int(cost.argmin())]
-
-
-def _wrap(deg: np.ndarray) -> np.ndarray:
-    """Angles in [-180, 180)."""
-    return (np.asarray(deg) + 180.0) % 360.0 - 180.0

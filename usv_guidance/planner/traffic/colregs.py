@@ -33,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from .tracks import bearing_deg, cpa_tcpa
+from ..geometry import bearing_deg, wrap_180
+from .tracks import cpa_tcpa
 
 __all__ = [
     "SITUATIONS",
@@ -117,19 +118,14 @@ class Encounter:
                 "action": self.action}
 
 
-def _wrap180(deg: float) -> float:
-    """An angle in (-180, 180]."""
-    a = (deg + 180.0) % 360.0 - 180.0
-    return 180.0 if a == -180.0 else a
-
-
 def relative_bearing(from_position: Any, heading_deg: float, to_position: Any) -> float:
     """Bearing of ``to_position`` seen from ``from_position`` relative to its bow, (-180, 180].
 
     Positive is on the starboard side, negative on the port side.
     """
     d = np.asarray(to_position, dtype=float) - np.asarray(from_position, dtype=float)
-    return _wrap180(float(bearing_deg(d)) - heading_deg)
+    a = wrap_180(float(bearing_deg(d)) - heading_deg)
+    return 180.0 if a == -180.0 else a  # dead astern is +180, as (-180, 180] says
 
 
 def situation(own_position: Any, own_course_deg: float, other_position: Any,
@@ -142,7 +138,7 @@ def situation(own_position: Any, own_course_deg: float, other_position: Any,
     """
     beta = relative_bearing(own_position, own_course_deg, other_position)
     aspect = relative_bearing(other_position, other_course_deg, own_position)
-    reciprocal = abs(_wrap180(other_course_deg - own_course_deg - 180.0))
+    reciprocal = abs(wrap_180(other_course_deg - own_course_deg - 180.0))
     if reciprocal <= head_on_deg and abs(beta) <= head_on_deg:
         return "head_on"
     if abs(aspect) > OVERTAKING_SECTOR_DEG:

@@ -23,9 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from ..geometry import bearing_deg
+
 __all__ = [
     "Vessel",
-    "bearing_deg",
     "course_vector",
     "predict",
     "positions_at",
@@ -39,12 +40,6 @@ def course_vector(course_deg: float | np.ndarray) -> np.ndarray:
     """(..., 2) unit [n, e] vector of a bearing in degrees (0 north, 90 east)."""
     c = np.radians(np.asarray(course_deg, dtype=float))
     return np.stack([np.cos(c), np.sin(c)], axis=-1)
-
-
-def bearing_deg(v: np.ndarray) -> np.ndarray:
-    """(...,) bearing in [0, 360) degrees of [n, e] vectors (...,2); 0 for a zero vector."""
-    v = np.asarray(v, dtype=float)
-    return np.degrees(np.arctan2(v[..., 1], v[..., 0])) % 360.0
 
 
 @dataclass(frozen=True, eq=False)
