@@ -22,7 +22,7 @@ from usv_guidance.guidance.backends.codec import CodecBackend
 from usv_guidance.guidance.contacts import ContactTable, contact_from_ais
 from usv_guidance.guidance.vehicle import WallClock
 from usv_guidance.mavlink.codec import mavlink
-from usv_guidance.mavlink.connection import parse_endpoint
+from usv_guidance.mavlink.endpoint import parse_endpoint
 from usv_guidance.planner.factory import make_planner
 from usv_guidance.planner.fence import Fence
 from usv_guidance.planner.interface import Planner

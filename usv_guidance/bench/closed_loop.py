@@ -36,6 +36,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -51,10 +52,12 @@ from ..planner.kinematic import run as run_offline
 from ..planner.metrics import collisions as count_collisions
 from ..planner.metrics import min_clearance
 from ..scenario import Scenario, load_scenario
+from .markdown import Plots, fmt, pct, plot_paths, table
 from .quality import path_metrics, scenario_config
+from .results import Goal, PartResults
 
 __all__ = ["LoopResult", "fly", "fly_in_loop", "fly_real", "idle_realtime_factor", "resample",
-           "max_deviation", "shipped_scenarios", "bench_part"]
+           "max_deviation", "shipped_scenarios", "bench_part", "ClosedLoopResults", "real_section"]
 
 _RANDOM_SUBSET = 6  # random fields flown in the full bench (the quick bench flies none)
 # A just-booted Rover arms in GUIDED ~45 s of sim time after boot (sitl/README.md); the service
@@ -383,7 +386,7 @@ def _mock_beside(cases: list[Scenario], rows: list[dict[str, Any]], config: Conf
 
 def bench_part(config: Config, *, quick: bool = False, planner: str = "improved",
                seed: int = 0, progress: Callable[[str], None] | None = None,
-               sitl: str | os.PathLike[str] | None = None) -> dict[str, Any]:
+               sitl: str | os.PathLike[str] | None = None) -> ClosedLoopResults:
     """The closed-loop section: paper cases (+ random fields) at full speed, latency at 1x,
     and the paper cases on ArduPilot's real SITL where it is found (``sitl``: its
     ``start-boat`` or folder; default $USV_GUIDANCE_ARDUPILOT_SITL)."""
@@ -416,7 +419,7 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
         progress("the mock alone, no client (real-time factor)")
     idle = idle_realtime_factor(lat_case, config, sim_s=100.0 if quick else 300.0)
     svc = config.service
-    return {
+    return ClosedLoopResults({
         "planner": planner,
         "step_m": config.planner.step_m,
         "method": (
@@ -439,4 +442,143 @@ def bench_part(config: Config, *, quick: bool = False, planner: str = "improved"
         "realtime_factor": {"median": float(np.median(rtf)), "min": float(np.min(rtf)),
                             "runs": len(rtf), "idle": idle},
         "examples": examples,
-    }
+    })
+
+
+# ---------------------------------------------------------------------- the report's section
+_GOALS = ("service loop latency p99 <= 5 ms", "mock SITL >= 100x real time")
+
+
+@dataclass(frozen=True)
+class ClosedLoopResults(PartResults):
+    """The closed-loop part: the service flying the mock (and real SITL), loop latency, the
+    mock's real-time factor."""
+
+    GOALS = _GOALS
+
+    def goals(self) -> list[Goal]:
+        return _goals(self.data, self.meta)
+
+    def section(self, plots: Plots) -> list[str]:
+        return _section(self.data, plots)
+
+
+def _goals(c: dict[str, Any], meta: dict[str, Any]) -> list[Goal]:
+    names = _GOALS
+    if c.get("latency") is None or c["latency"].get("p99_ms") is None:
+        return [Goal.not_measured(n, c.get("missing", "not measured")) for n in names]
+    lat = c["latency"]["p99_ms"]
+    rtf = c["realtime_factor"]["median"]
+    return [
+        Goal(names[0], "<= 5 ms", f"{lat:.2f} ms (at 1x, {c['latency']['samples']} ticks)",
+             lat <= 5.0,
+             "" if lat <= 5.0 else f"{lat - 5.0:.2f} ms over", why=partial(_why_latency, c)),
+        Goal(names[1], ">= 100x", f"{rtf:.0f}x", rtf >= 100.0,
+             "" if rtf >= 100.0 else f"{100.0 - rtf:.0f}x short",
+             why=partial(_why_realtime, c, meta)),
+    ]
+
+
+def _why_latency(c: dict[str, Any]) -> str:
+    lat = c["latency"]
+    return (f"The first planning tick, which comes straight after the service's start-up "
+            f"sequence (GUIDED, arming, mission start), took {fmt(lat['first_ms'], 1)} ms; "
+            f"after it the p99 is {fmt(lat['p99_after_first_ms'], 2)} ms over "
+            f"{lat['samples'] - 1} ticks. With one planning tick per "
+            f"{c.get('step_m', '?')} m of travel the real-time run has few ticks, so its "
+            "p99 is close to its maximum.")
+
+
+def _why_realtime(c: dict[str, Any], meta: dict[str, Any]) -> str:
+    rtf = c["realtime_factor"]
+    machine = meta["machine"]
+    load = machine.get("loadavg", [])
+    return (f"Alone, with no client, the mock ran at {fmt(rtf.get('idle'), 0, 'x')}; "
+            f"serving the service (which shares the {machine['usable_cores']} cores) it "
+            f"ran at {rtf['median']:.0f}x. The load average "
+            f"at the end of the part was {' / '.join(str(x) for x in load)}: other work on "
+            "this shared machine competes for the same cores.")
+
+
+def _section(c: dict[str, Any], plots: Plots) -> list[str]:
+    lines = ["## 3. Closed loop", ""]
+    if c.get("missing"):
+        return lines + [f"Not measured: {c['missing']}", ""]
+    lines += [c.get("method", ""), ""]
+    lines += table(
+        ["scenario", "reached", "hull contacts", "sim path", "offline path", "difference",
+         "heading sum sim / offline", "final error sim", "max deviation from offline",
+         "sim time", "wall time"],
+        [[f"`{r['scenario']}`", fmt(r["reached"]), str(r["collisions"]),
+          fmt(r["path_length_m"], 0, " m"), fmt(r["offline_length_m"], 0, " m"),
+          pct(r["length_diff"]), f"{fmt(r['heading_sum_deg'], 0, '°')} / "
+          f"{fmt(r['offline_heading_sum_deg'], 0, '°')}", fmt(r["final_error_m"], 1, " m"),
+          fmt(r["max_deviation_m"], 1, " m"), fmt(r["sim_s"], 0, " s"), fmt(r["wall_s"], 1, " s")]
+         for r in c["cases"]])
+    lines += real_section(c.get("real"))
+    lat, rtf = c["latency"], c["realtime_factor"]
+    fast = lat["fast"]
+    lines += ["**Loop latency**, wall time in the service process, for every position that "
+              "made the service plan (it plans once per planner step of travel, not per "
+              "telemetry message) and send a new setpoint at once:", ""]
+    lines += table(
+        ["run", "planning ticks", "received -> computed p50 / p99", "received -> sent p50",
+         "p99", "max", "first tick", "p99 after the first"],
+        [[name, str(x["samples"]),
+          f"{fmt(x['plan']['p50_ms'], 3)} / {fmt(x['plan']['p99_ms'], 3)} ms",
+          fmt(x["p50_ms"], 3, " ms"), fmt(x["p99_ms"], 3, " ms"), fmt(x["max_ms"], 3, " ms"),
+          fmt(x.get("first_ms"), 3, " ms"), fmt(x.get("p99_after_first_ms"), 3, " ms")]
+         for name, x in ((f"`{lat['case']}` at 1x real time, {lat['wall_s']:.0f} s", lat),
+                         ("the flights above, speedup 0", fast))])
+    lines += ["The goal is judged on every tick of the real-time run, the first included; at "
+              "speedup 0 the mock floods the service with telemetry at its full rate (a stress "
+              "case), and those flights include the ticks that ran a swarm search.", "",
+              f"**Mock SITL real-time factor** (sim seconds per wall second, as fast as "
+              f"possible): median {rtf['median']:.0f}x, min {rtf['min']:.0f}x over the "
+              f"{rtf['runs']} flights above, serving the service; "
+              f"{fmt(rtf.get('idle'), 0, 'x')} alone with no client.", ""]
+    for name, ex in c.get("examples", {}).items():
+        lines += plots.add(f"loop_{name}.png", f"`{name}`: sim truth against the offline plan",
+                           lambda ax, ex=ex: plot_paths(ax, ex), size=(6.5, 6.5))
+    return lines
+
+
+def real_section(real: dict[str, Any] | None) -> list[str]:
+    """Every shipped scenario on ArduPilot's real SITL, the mock's row beside each
+    (mock / real)."""
+    if real is None:  # results saved before the real autopilot was benched
+        return []
+    lines = ["**On the real autopilot**: ArduPilot's Rover SITL (motorboat), flown as "
+             "`usv-guidance replay --autopilot real` flies it.", ""]
+    if real.get("missing"):
+        return lines + [f"Not measured: {real['missing']}.", ""]
+    lines[0] += (f" It boots at the case's start facing the first goal, at speedup "
+                 f"{real['speedup']:g}; the service connects at once, with no wait for the boot "
+                 "(it follows the autopilot's own readiness; connect timeout "
+                 f"{real['connect_timeout_s']:g} s, for the boot) and the truth is the "
+                 "simulator's own state (SIMSTATE on a link of its own), judged with the "
+                 "mock's hull radius and swept-hull rule. Each cell: mock / real.")
+    rows = []
+    for r in real["cases"]:
+        m = r.get("mock") or {}
+        note = r.get("note") or ""
+        if "error" in r:
+            rows.append([f"`{r['scenario']}`", f"{fmt(m.get('reached'))} / failed: {r['error']}",
+                         "", "", "", "", "", note])
+            continue
+        rows.append([f"`{r['scenario']}`", f"{fmt(m.get('reached'))} / {fmt(r['reached'])}",
+                     f"{m.get('collisions', '–')} / {r['collisions']}",
+                     f"{fmt(m.get('min_clearance_m'), 1, ' m')} / "
+                     f"{fmt(r.get('min_clearance_m'), 1, ' m')}",
+                     f"{fmt(m.get('sim_s'), 0, ' s')} / {fmt(r['sim_s'], 0, ' s')}",
+                     f"{fmt(m.get('path_length_m'), 0, ' m')} / {fmt(r['path_length_m'], 0, ' m')}",
+                     f"{fmt(m.get('final_error_m'), 1, ' m')} / {fmt(r['final_error_m'], 1, ' m')}",
+                     note])
+    lines += table(["scenario", "reached", "hull contacts", "min clearance", "sim time",
+                     "path length", "final error", "note"], rows)
+    return lines + ["Real sim time counts the boot (Rover arms in GUIDED about 45 s in); the "
+                    "mock is ready at once. *Min clearance*: the truth track's closest approach "
+                    "to an obstacle's edge (the hull centre; the safety margin is the planner's "
+                    "4 m). Real SITL cannot fly a scenario's vessels (its AIS simulator, "
+                    "`SIM_AIS`, draws random vessels that never move), so a case with traffic "
+                    "is flown on it without the traffic, as its note says.", ""]

@@ -1,16 +1,5 @@
-"""MAVLink connection strings (pymavlink's forms) and the asyncio transports behind them.
-
-Parsing is pure and opens nothing::
-
-    parse_endpoint("udpin:0.0.0.0:14551")   # listen; reply to every peer heard from
-    parse_endpoint("udp:0.0.0.0:14551")     # same as udpin (as in pymavlink's mavutil)
-    parse_endpoint("udpout:127.0.0.1:14550")# send to HOST:PORT; receive on the ephemeral port
-    parse_endpoint("tcp:127.0.0.1:5760")    # TCP client (real SITL's SERIAL0); reconnects
-    parse_endpoint("tcpin:0.0.0.0:5760")    # TCP server; sends to every connected client
-    parse_endpoint("/dev/ttyUSB0,57600")    # serial device, optional baud (default 115200)
-    parse_endpoint("flight.tlog")           # read a pymavlink .tlog back (receive only)
-
-An unknown form is a one-line :class:`ConfigError` listing the accepted ones.
+"""The asyncio transports behind MAVLink connection strings (parsed in
+:mod:`usv_guidance.mavlink.endpoint`, pymavlink's forms).
 
 Transports (``await open_transport(endpoint)``) all have the same small surface:
 
@@ -27,7 +16,9 @@ Transports (``await open_transport(endpoint)``) all have the same small surface:
 * ``t.endpoint``, ``t.peers`` (addresses heard from / connected), ``t.local_address``.
 
 Serial uses termios on a raw, non-blocking file descriptor watched by ``loop.add_reader`` (no
-pyserial), so it works on Linux and macOS ttys and pseudo-terminals.
+pyserial), so it works on Linux and macOS ttys and pseudo-terminals. A serial link that hangs
+up (end of file, a read error) is reopened with the TCP client's back-off, as a re-enumerated
+USB adapter needs; ``recv`` waits meanwhile.
 """
 
 from __future__ import annotations
@@ -37,118 +28,17 @@ import contextlib
 import logging
 import os
 import random
-import re
-import socket
 from collections import deque
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal, Protocol
+from typing import Protocol
 
-from ..errors import ConfigError, LinkError
+from ..errors import LinkError
 from .codec import packet_length
+from .endpoint import Endpoint, parse_endpoint
 
-__all__ = [
-    "Endpoint",
-    "EndpointKind",
-    "Transport",
-    "parse_endpoint",
-    "free_udp_port",
-    "open_transport",
-    "ACCEPTED_FORMS",
-]
+__all__ = ["Transport", "open_transport"]
 
 log = logging.getLogger(__name__)
-
-EndpointKind = Literal["udpin", "udpout", "tcp", "tcpin", "serial", "tlog"]
-
-ACCEPTED_FORMS = (
-    "udpin:HOST:PORT, udp:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, "
-    "/dev/DEVICE[,BAUD], FILE.tlog"
-)
-
-DEFAULT_BAUD = 115200
-_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 921600, 1000000, 1500000)
-_HOST = re.compile(r"^[A-Za-z0-9._-]*$")
-_PREFIXES: dict[str, EndpointKind] = {
-    "udpin": "udpin",
-    "udp": "udpin",
-    "udpout": "udpout",
-    "tcp": "tcp",
-    "tcpin": "tcpin",
-}
-# Kinds that listen may leave the host empty ("udpin::14550"), meaning every interface, and
-# may use port 0 (the OS picks a free port; read it back from Transport.local_address).
-_LISTENING = ("udpin", "tcpin")
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    """A parsed connection string. ``host``/``port`` for network kinds, ``device``/``baud`` for
-    serial, ``device`` (the file path) for tlog; ``text`` is the original string."""
-
-    kind: EndpointKind
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 0
-    text: str = ""
-
-    def __str__(self) -> str:
-        if self.kind == "serial":
-            return f"{self.device},{self.baud}"
-        if self.kind == "tlog":
-            return self.device
-        return f"{self.kind}:{self.host}:{self.port}"
-
-
-def parse_endpoint(text: str, *, source: str = "<connection>", key: str = "url") -> Endpoint:
-    """Parse a pymavlink-style connection string without opening anything; a bad one raises
-    ConfigError(source, key, ...), so callers name their own parameter or file key."""
-    if not isinstance(text, str) or not text.strip():
-        raise ConfigError(source, key, f"empty connection string (accepted: {ACCEPTED_FORMS})")
-    s = text.strip()
-    if s.endswith(".tlog"):
-        return Endpoint("tlog", device=s, text=text)
-    if s.startswith("/") or s.upper().startswith("COM"):
-        return _parse_serial(s, text, source, key)
-    prefix, sep, rest = s.partition(":")
-    if not sep or prefix not in _PREFIXES:
-        raise ConfigError(
-            source, key, f"unknown connection string {text!r} (accepted: {ACCEPTED_FORMS})"
-        )
-    kind = _PREFIXES[prefix]
-    host, sep, port_text = rest.rpartition(":")
-    if not sep:
-        raise ConfigError(source, key, f"{text!r}: expected {prefix}:HOST:PORT")
-    if not _HOST.match(host) or (not host and kind not in _LISTENING):
-        raise ConfigError(source, key, f"{text!r}: bad host {host!r}, expected {prefix}:HOST:PORT")
-    port = _int(port_text, text, source, key, "port")
-    lowest = 0 if kind in _LISTENING else 1  # port 0 = any free port, for a listener only
-    if not lowest <= port <= 65535:
-        raise ConfigError(source, key, f"{text!r}: port must be {lowest}..65535, got {port}")
-    return Endpoint(kind, host=host or "0.0.0.0", port=port, text=text)
-
-
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port free on ``host`` right now (the OS picks it; it may be taken again later)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
-
-
-def _parse_serial(s: str, text: str, source: str, key: str) -> Endpoint:
-    device, sep, baud_text = s.partition(",")
-    baud = _int(baud_text, text, source, key, "baud") if sep else DEFAULT_BAUD
-    if baud not in _BAUDS:
-        raise ConfigError(source, key, f"{text!r}: unsupported baud {baud} (supported: {_BAUDS})")
-    return Endpoint("serial", device=device, baud=baud, text=text)
-
-
-def _int(value: str, text: str, source: str, key: str, what: str) -> int:
-    if not value.isdigit():
-        raise ConfigError(source, key, f"{text!r}: {what} must be an integer, got {value!r}")
-    return int(value)
-
 
 # ====================================================================== transports
 class Transport(Protocol):
@@ -190,6 +80,9 @@ class _QueueTransport:
 
     max_queue = 4096  # chunks buffered before the oldest is dropped (receiver too slow)
     max_buffer = 64 * 1024  # bytes a stream socket may hold unsent before sends are dropped
+    # reconnect back-off of the links that reconnect (TCP client, serial): capped, jittered
+    backoff_first_s = 0.2
+    backoff_max_s = 5.0
 
     def __init__(self, endpoint: Endpoint) -> None:
         self.endpoint = endpoint
@@ -225,6 +118,14 @@ class _QueueTransport:
         self._closed = True
         self._push(_CLOSED)
         return True
+
+    async def _sleep_or_close(self, seconds: float) -> None:
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(self._ready.wait(), seconds)
+
+    def _next_backoff(self, delay: float) -> tuple[float, float]:
+        """(seconds to wait now, the next delay): jittered, doubling up to backoff_max_s."""
+        return delay * random.uniform(0.5, 1.5), min(delay * 2, self.backoff_max_s)
 
     async def __aenter__(self) -> _QueueTransport:
         return self
@@ -317,9 +218,6 @@ async def _open_udp(ep: Endpoint) -> Transport:
 class _TcpClient(_QueueTransport):
     """A TCP client that reconnects (capped, jittered exponential back-off) inside recv()."""
 
-    backoff_first_s = 0.2
-    backoff_max_s = 5.0
-
     def __init__(self, endpoint: Endpoint) -> None:
         super().__init__(endpoint)
         self._reader: asyncio.StreamReader | None = None
@@ -354,8 +252,8 @@ class _TcpClient(_QueueTransport):
                 self.reconnects += 1
                 delay = self.backoff_first_s
             except OSError:
-                await self._sleep_or_close(delay * random.uniform(0.5, 1.5))
-                delay = min(delay * 2, self.backoff_max_s)
+                wait, delay = self._next_backoff(delay)
+                await self._sleep_or_close(wait)
         raise LinkError(f"{self.endpoint}: closed")
 
     async def _read_or_close(self) -> bytes:
@@ -374,10 +272,6 @@ class _TcpClient(_QueueTransport):
             return read.result()
         except OSError:
             return b""
-
-    async def _sleep_or_close(self, seconds: float) -> None:
-        with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(self._ready.wait(), seconds)
 
     def _drop_connection(self) -> None:
         if self._writer is not None:
@@ -466,28 +360,76 @@ async def _open_tcpin(ep: Endpoint) -> Transport:
 
 # ---------------------------------------------------------------------- serial
 class _SerialTransport(_QueueTransport):
-    """A raw tty: non-blocking fd, reads via loop.add_reader, unsent bytes via add_writer."""
+    """A raw tty: non-blocking fd, reads via loop.add_reader, unsent bytes via add_writer.
+
+    A hang-up (end of file: the other end of a pseudo-terminal closed; or a read error: a USB
+    adapter unplugged) closes the fd, so a dead tty that reads as always-ready cannot spin the
+    loop, and the device path is reopened with the TCP client's back-off until it is there
+    again (a re-enumerated adapter; name it by /dev/serial/by-id/... so it keeps its name).
+    """
 
     def __init__(self, endpoint: Endpoint, fd: int) -> None:
         super().__init__(endpoint)
-        self._fd = fd
+        self._fd: int | None = fd
         self._out = bytearray()
         self._loop = asyncio.get_running_loop()
         self._loop.add_reader(fd, self._readable)
+        self._reopening: asyncio.Task[None] | None = None
+        self.hangups = 0
+        self.reconnects = 0
+        self.reopen_attempts = 0
 
     def _readable(self) -> None:
+        assert self._fd is not None
         try:
             data = os.read(self._fd, 4096)
         except BlockingIOError:
             return
         except OSError as exc:
-            log.warning("%s: read failed: %s", self.endpoint, exc)
-            self.close()
+            self._hang_up(f"read failed: {exc.strerror or exc}")
             return
         if data:
             self._push(data)
+        else:
+            self._hang_up("end of file (the other end hung up)")
+
+    def _hang_up(self, why: str) -> None:
+        self.hangups += 1
+        log.warning("%s: %s; reopening it with back-off", self.endpoint, why)
+        self._drop_fd()
+        self._reopening = self._loop.create_task(self._reopen())
+
+    def _drop_fd(self) -> None:
+        if self._fd is None:
+            return
+        self._loop.remove_reader(self._fd)
+        self._loop.remove_writer(self._fd)
+        with contextlib.suppress(OSError):
+            os.close(self._fd)
+        self._fd = None
+        self._out.clear()
+
+    async def _reopen(self) -> None:
+        delay = self.backoff_first_s
+        while not self._closed:
+            wait, delay = self._next_backoff(delay)
+            await self._sleep_or_close(wait)
+            if self._closed:
+                return
+            self.reopen_attempts += 1
+            try:
+                fd = _open_tty(self.endpoint)
+            except (OSError, LinkError):
+                continue
+            self._fd = fd
+            self._loop.add_reader(fd, self._readable)
+            self.reconnects += 1
+            log.warning("%s: reopened", self.endpoint)
+            return
 
     def _writable(self) -> None:
+        if self._fd is None:
+            return
         try:
             n = os.write(self._fd, self._out)
         except BlockingIOError:
@@ -502,14 +444,14 @@ class _SerialTransport(_QueueTransport):
 
     @property
     def peers(self) -> list[object]:
-        return [self.endpoint.device]
+        return [self.endpoint.device] if self._fd is not None else []
 
     @property
     def local_address(self) -> tuple[str, int] | None:
         return None
 
     def send(self, data: bytes) -> None:
-        if self._closed:
+        if self._closed or self._fd is None:
             self.dropped_sends += 1
             return
         if len(self._out) + len(data) > self.max_buffer:
@@ -519,17 +461,18 @@ class _SerialTransport(_QueueTransport):
         self._out += data
         if not had_backlog:
             self._writable()
-            if self._out:
+            if self._out and self._fd is not None:
                 self._loop.add_writer(self._fd, self._writable)
 
     def close(self) -> None:
         if self._mark_closed():
-            self._loop.remove_reader(self._fd)
-            self._loop.remove_writer(self._fd)
-            os.close(self._fd)
+            self._drop_fd()
+            if self._reopening is not None:
+                self._reopening.cancel()
 
 
-async def _open_serial(ep: Endpoint) -> Transport:
+def _open_tty(ep: Endpoint) -> int:
+    """The device opened raw, non-blocking, at ``ep.baud``; LinkError if it is not a tty."""
     import termios  # POSIX only; imported here so parse_endpoint works everywhere
     import tty
 
@@ -548,7 +491,11 @@ async def _open_serial(ep: Endpoint) -> Transport:
     except BaseException:
         os.close(fd)
         raise
-    return _SerialTransport(ep, fd)
+    return fd
+
+
+async def _open_serial(ep: Endpoint) -> Transport:
+    return _SerialTransport(ep, _open_tty(ep))
 
 
 # ---------------------------------------------------------------------- tlog (read back)
