@@ -7,6 +7,7 @@ where a flag the simulator never sets (COG, a name) is the point.
 from __future__ import annotations
 
 import asyncio
+import inspect
 import math
 from types import SimpleNamespace
 from typing import Any
@@ -16,17 +17,19 @@ import pytest
 
 from usv_guidance.errors import CommandRejected
 from usv_guidance.geo import DEFAULT_ORIGIN, ned_to_latlon
+from usv_guidance.guidance.ais_avoidance import Traffic, announce
 from usv_guidance.guidance.backends.codec import CodecBackend
 from usv_guidance.guidance.contacts import ContactTable, contact_from_ais
-from usv_guidance.guidance.traffic import Traffic, announce
 from usv_guidance.guidance.vehicle import WallClock
 from usv_guidance.mavlink.codec import mavlink
 from usv_guidance.mavlink.endpoint import parse_endpoint
-from usv_guidance.planner.apf import PlannerConfig, make_planner
-from usv_guidance.planner.colregs import ColregsConfig
+from usv_guidance.planner.factory import make_planner
 from usv_guidance.planner.fence import Fence
+from usv_guidance.planner.interface import Planner
 from usv_guidance.planner.obstacles import Obstacles
-from usv_guidance.planner.traffic import Vessel
+from usv_guidance.planner.settings import PlannerConfig
+from usv_guidance.planner.traffic.colregs import ColregsConfig
+from usv_guidance.planner.traffic.tracks import Vessel
 from usv_guidance.sim.ais import ais_vessel_message, take_report
 
 ORIGIN = (DEFAULT_ORIGIN.lat, DEFAULT_ORIGIN.lon)
@@ -131,6 +134,12 @@ def test_without_contacts_the_mission_planner_steps_alone() -> None:
     a = alone.step(np.zeros(2), heading=0.0, speed=2.0, t=0.0)
     b = wrapped.step(np.zeros(2), heading=0.0, speed=2.0, t=0.0)
     assert np.array_equal(a.direction, b.direction) and b.events == ()
+
+
+def test_the_wrapped_planner_is_a_planner_with_the_one_step_signature() -> None:
+    wrapped = planner(Traffic())
+    assert isinstance(wrapped, Planner) and wrapped.name == "improved"
+    assert inspect.signature(type(wrapped).step) == inspect.signature(Planner.step)
 
 
 def test_a_head_on_contact_is_logged_announced_and_passed_to_starboard() -> None:

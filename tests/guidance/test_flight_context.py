@@ -18,7 +18,7 @@ from usv_guidance.guidance.flight import FlightContext
 from usv_guidance.guidance.service_config import ServiceConfig
 from usv_guidance.guidance.vehicle import AutopilotClock, WallClock
 from usv_guidance.mavlink.endpoint import parse_endpoint
-from usv_guidance.planner.apf import PlannerConfig
+from usv_guidance.planner.settings import PlannerConfig
 
 GUIDANCE = Path(usv_guidance.__file__).parent / "guidance"
 FLIGHTS = ("mission_flight.py", "assisting.py", "startup.py")

@@ -30,7 +30,8 @@ from ..mavlink.codec import load_signing_key
 from ..mavlink.connection import Transport
 from ..mavlink.endpoint import Endpoint, parse_endpoint
 from ..mavlink.tlog import TlogWriter
-from ..planner.apf import PLANNERS
+from ..planner.factory import PLANNERS
+from ..planner.settings import PlannerConfig
 from ..scenario import Scenario, load_mission, mission_from_scenario
 from ..scenario.mission import Mission
 from ..schema import replace_nested
@@ -51,7 +52,7 @@ class Session:
     config: Config
     endpoint: Endpoint | None
     mission: Mission | None
-    planner_config: Any
+    planner_config: PlannerConfig
     planner: str
     backend: str
     seed: int

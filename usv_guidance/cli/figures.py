@@ -21,11 +21,11 @@ from typing import IO
 
 import numpy as np
 
-from ..planner.apf import PlannerConfig
 from ..planner.kinematic import RunResult
 from ..planner.metrics import headings
 from ..planner.obstacles import Obstacles
-from ..planner.traffic_run import TrafficRun
+from ..planner.settings import PlannerConfig
+from ..planner.traffic.run import TrafficRun
 from ..scenario import Scenario
 
 __all__ = ["plot_run", "FlightLog", "plot_flight", "mode_class", "split_by_mode", "time_in_modes"]

@@ -30,11 +30,12 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import CommandRejected, ConfigError, UsvGuidanceError
-from ..planner.apf import make_planner
+from ..planner.factory import make_planner
 from ..planner.fence import Fence
 from ..planner.obstacles import Obstacles
 from ..scenario.mission import fence_from_items
 from . import supervisor as sv
+from .ais_avoidance import Traffic
 from .backends.base import Setpoint, VehicleBackend
 from .deadline import Deadline, limit, within
 from .events import Event, EventLog
@@ -45,7 +46,6 @@ from .records import Recorder
 from .report import LoopTimings, RunReport
 from .service_config import ServiceConfig
 from .setpoint import geofence, make_setpoint, pace
-from .traffic import Traffic
 from .vehicle import Clock, VehicleState
 
 __all__ = ["Connection"]

@@ -47,6 +47,7 @@ from ..errors import UsvGuidanceError
 from ..planner.obstacles import Obstacles
 from ..scenario.mission import Mission
 from . import supervisor as sv
+from .ais_avoidance import Traffic
 from .assist import AssistRules
 from .assisting import assist_mission
 from .backends.base import VehicleBackend
@@ -57,7 +58,6 @@ from .mission_flight import autopilot_mission, fly_mission
 from .report import LoopTimings, RunReport
 from .service_config import ServiceConfig
 from .setpoint import safe_carrot
-from .traffic import Traffic
 from .vehicle import Clock, RoverMode, VehicleState
 
 __all__ = ["ServiceConfig", "GuidanceService", "RunReport", "LoopTimings", "Event", "safe_carrot"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from ..planner.apf import PLANNERS
+from ..planner.factory import PLANNERS
 from ..schema import bounded as _f  # short names: ServiceConfig's fields are mostly these
 from ..schema import bounded as _i
 

@@ -10,7 +10,7 @@ other vessels of one connection:
   origin, so a message before it is known is skipped);
 * :meth:`Traffic.wrap` puts :class:`AvoidingPlanner` around the mission's planner: each step it
   drops the stale contacts, and while there are contacts (or an encounter is still open) it
-  steps :class:`~usv_guidance.planner.traffic_planner.ColregsPlanner` on them, keeping
+  steps :class:`~usv_guidance.planner.traffic.avoidance.ColregsPlanner` on them, keeping
   ``colregs.min_cpa_m`` and never a step into a static obstacle or out of the fence; with no
   traffic it is the planner itself;
 * :func:`announce` says which of a step's events are traffic records, and the STATUSTEXT that
@@ -27,10 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from ..planner.apf import Planner, PlannerStep
-from ..planner.colregs import ColregsConfig
+from ..planner.base import ApfPlanner
 from ..planner.fence import Fence
-from ..planner.traffic_planner import ColregsPlanner
+from ..planner.interface import PlannerStep
+from ..planner.traffic.avoidance import ColregsPlanner
+from ..planner.traffic.colregs import ColregsConfig
 from .contacts import AIS_VESSEL, Contact, ContactTable
 
 __all__ = ["ContactEvent", "Traffic", "AvoidingPlanner", "announce"]
@@ -100,7 +101,7 @@ class Traffic:
         if c is not None:
             self._new.append(c)
 
-    def wrap(self, planner: Planner, fence: Fence, cruise_speed_m_s: float) -> AvoidingPlanner:
+    def wrap(self, planner: ApfPlanner, fence: Fence, cruise_speed_m_s: float) -> AvoidingPlanner:
         return AvoidingPlanner(self, planner, fence, cruise_speed_m_s)
 
     def changes(self, t: float, position: np.ndarray) -> list[ContactEvent]:
@@ -122,7 +123,7 @@ class AvoidingPlanner:
     """The mission's planner with the rules of the road on the AIS contacts (see the module
     docstring); the planner interface the service steps."""
 
-    def __init__(self, traffic: Traffic, base: Planner, fence: Fence,
+    def __init__(self, traffic: Traffic, base: ApfPlanner, fence: Fence,
                  cruise_speed_m_s: float) -> None:
         self.traffic = traffic
         self.base = base
@@ -135,6 +136,8 @@ class AvoidingPlanner:
 
     def step(self, position: Any, *, heading: float | None = None, speed: float | None = None,
              t: float | None = None, step_m: float | None = None) -> PlannerStep:
+        """One step as :meth:`~usv_guidance.planner.interface.Planner.step`, the contacts'
+        changes first among its events."""
         q = np.asarray(position, dtype=float).reshape(2)
         now = 0.0 if t is None else float(t)
         told = self.traffic.changes(now, q)

@@ -1,4 +1,4 @@
-"""Planners that share the water: any planner of :mod:`.apf`, wrapped to avoid moving vessels.
+"""Planners that share the water: any planner of ``make_planner``, wrapped to avoid moving vessels.
 
 Both wrappers compose a planner made by ``make_planner`` (its ``step`` gives the desired,
 static-obstacle-aware direction toward the goal) and never edit it; both keep every step clear
@@ -38,7 +38,11 @@ from typing import Any
 
 import numpy as np
 
-from .apf import Planner, PlannerStep
+from ..base import ApfPlanner
+from ..fence import Fence
+from ..geometry import bearing_deg, wrap_180
+from ..interface import PlannerStep
+from ..obstacles import Obstacles
 from .colregs import (
     ColregsConfig,
     Encounter,
@@ -47,9 +51,7 @@ from .colregs import (
     required_action,
     stand_on_must_act,
 )
-from .fence import Fence
-from .obstacles import Obstacles
-from .traffic import Vessel, bearing_deg, course_vector, cpa_tcpa, predict
+from .tracks import Vessel, course_vector, cpa_tcpa, predict
 
 __all__ = ["EncounterEvent", "ColregsPlanner", "PointRepulsionPlanner"]
 
@@ -98,7 +100,7 @@ class _Active:
 class _TrafficPlanner:
     """What both wrappers share: the base planner, the vessels, own heading and the step."""
 
-    def __init__(self, base: Planner, vessels: Sequence[Vessel] = (),
+    def __init__(self, base: ApfPlanner, vessels: Sequence[Vessel] = (),
                  colregs: ColregsConfig | None = None, *, suffix: str,
                  fence: Fence | None = None) -> None:
         self.base = base
@@ -134,8 +136,9 @@ class _TrafficPlanner:
 
     def step(self, position: Any, *, heading: float | None = None, speed: float | None = None,
              t: float | None = None, step_m: float | None = None) -> PlannerStep:
-        """One step as :meth:`Planner.step`; ``speed`` (m/s, the nominal speed when None) is
-        own speed for the prediction, ``t`` (s) the time the vessels are predicted at."""
+        """One step as :meth:`~usv_guidance.planner.interface.Planner.step`; ``speed`` (m/s,
+        the nominal speed when None) is own speed for the prediction, ``t`` (s) the time the
+        vessels are predicted at."""
         cfg = self.base.config
         q = np.asarray(position, dtype=float).reshape(2)
         self._k += 1
@@ -185,7 +188,7 @@ class PointRepulsionPlanner(_TrafficPlanner):
     (the traditional APF's 1/rho shape, 0 at the edge of its range).
     """
 
-    def __init__(self, base: Planner, vessels: Sequence[Vessel] = (),
+    def __init__(self, base: ApfPlanner, vessels: Sequence[Vessel] = (),
                  colregs: ColregsConfig | None = None, *, fence: Fence | None = None) -> None:
         super().__init__(base, vessels, colregs, suffix="points", fence=fence)
 
@@ -206,7 +209,7 @@ class PointRepulsionPlanner(_TrafficPlanner):
 class ColregsPlanner(_TrafficPlanner):
     """The rules of the road on top of any planner (see the module docstring)."""
 
-    def __init__(self, base: Planner, vessels: Sequence[Vessel] = (),
+    def __init__(self, base: ApfPlanner, vessels: Sequence[Vessel] = (),
                  colregs: ColregsConfig | None = None, *, fence: Fence | None = None) -> None:
         super().__init__(base, vessels, colregs, suffix="colregs", fence=fence)
         self._active: dict[str, _Active] = {}
@@ -283,7 +286,7 @@ class ColregsPlanner(_TrafficPlanner):
                                           tcpa[i], rng[i]))
                 continue
             if act.role == "stand_on" and not act.acting:
-                turned = abs((other_course - act.other_course0 + 180.0) % 360.0 - 180.0)
+                turned = abs(wrap_180(other_course - act.other_course0))
                 if stand_on_must_act(float(cpa[i]), float(tcpa[i]), turned > cfg.altered_deg,
                                      cfg):
                     act.acting = True
@@ -315,7 +318,7 @@ class ColregsPlanner(_TrafficPlanner):
         courses = (want + offs) % 360.0
         dirs = course_vector(courses)  # (C, 2)
         now = float(bearing_deg(heading))
-        pick = (np.abs(_wrap(courses - now)) <= base_cfg.max_turn_deg + 1e-9) & self._free(
+        pick = (np.abs(wrap_180(courses - now)) <= base_cfg.max_turn_deg + 1e-9) & self._free(
             q, dirs, step)
         if not pick.any():
             pick = np.ones(len(dirs), dtype=bool)  # the caller falls back to the base step
@@ -325,7 +328,7 @@ class ColregsPlanner(_TrafficPlanner):
         # cannot pass wide enough, the wide pass wins (rule 2(b), 17(b)).
         wrong_side = np.zeros(len(dirs))
         for _, a in acting:
-            rel_course = _wrap(courses - a.onset_course)
+            rel_course = wrap_180(courses - a.onset_course)
             if a.action == "alter_port":
                 wrong_side += rel_course > 0.5 * cfg.probe_deg
             elif a.action != "keep_clear":
@@ -374,8 +377,3 @@ class ColregsPlanner(_TrafficPlanner):
                 cost += _SIDE_PENALTY * ahead
         cost = np.where(pick, cost, np.inf)
         return dirs[int(cost.argmin())]
-
-
-def _wrap(deg: np.ndarray) -> np.ndarray:
-    """Angles in [-180, 180)."""
-    return (np.asarray(deg) + 180.0) % 360.0 - 180.0
