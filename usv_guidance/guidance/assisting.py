@@ -34,6 +34,7 @@ import numpy as np
 
 from ..errors import CommandRejected
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
 from ..planner.visibility import VisibilityGraph
 from ..scenario.mission import Mission
 from . import supervisor as sv
@@ -68,7 +69,7 @@ _CONFIRM_S = 3.0  # armed and AUTO shown by a heartbeat within this (service clo
 
 class _Assist:
     def __init__(self, ctx: FlightContext, rules: AssistRules, obstacles: Extra,
-                 pcfg: Any) -> None:
+                 pcfg: PlannerConfig) -> None:
         self.ctx = ctx
         self.rules = rules
         self.extra = obstacles
@@ -324,7 +325,7 @@ class _Assist:
 
 
 async def assist_mission(ctx: FlightContext, *, rules: AssistRules, obstacles: Extra,
-                         arm: bool, auto: bool, planner_config: Any) -> None:
+                         arm: bool, auto: bool, planner_config: PlannerConfig) -> None:
     """Assist the autopilot's current mission to its end (see the module docstring); the
     figures go to ``ctx.report.assist``."""
     a = _Assist(ctx, rules, obstacles, planner_config)

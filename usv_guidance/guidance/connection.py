@@ -32,7 +32,10 @@ import numpy as np
 from ..errors import CommandRejected, ConfigError, UsvGuidanceError
 from ..planner.factory import make_planner
 from ..planner.fence import Fence
+from ..planner.interface import Planner, PlannerStep
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
+from ..planner.traffic.colregs import ColregsConfig
 from ..scenario.mission import fence_from_items
 from . import supervisor as sv
 from .ais_avoidance import Traffic
@@ -60,10 +63,11 @@ _POLL_S = 0.1  # a wait re-checks its condition at least this often (service clo
 class Connection:
     """See the module docstring; built by :class:`~.service.GuidanceService`."""
 
-    def __init__(self, config: ServiceConfig, planner_config: Any, backend: VehicleBackend, *,
+    def __init__(self, config: ServiceConfig, planner_config: PlannerConfig,
+                 backend: VehicleBackend, *,
                  planner_name: str, seed: int = 0, events: EventLog | None = None,
                  on_record: Callable[[dict[str, Any]], None] | None = None,
-                 colregs: Any = None) -> None:
+                 colregs: ColregsConfig | None = None) -> None:
         self.config = config
         self.planner_config = planner_config
         self.backend = backend
@@ -499,8 +503,8 @@ class Connection:
         self._geofence = geofence(fence, self.config)
 
     # ------------------------------------------------------------------ steering
-    def new_planner(self, planner_config: Any, goal: np.ndarray, *,
-                    avoid_traffic: bool = False) -> Any:
+    def new_planner(self, planner_config: PlannerConfig, goal: np.ndarray, *,
+                    avoid_traffic: bool = False) -> Planner:
         try:
             planner = make_planner(self.planner_name, planner_config, self._obstacles, goal,
                                    seed=self.seed)
@@ -510,8 +514,8 @@ class Connection:
             planner = self.traffic.wrap(planner, self._geofence, self._speed_cmd)
         return planner
 
-    async def plan_step(self, planner: Any, s: VehicleState, goal: np.ndarray, leg: int,
-                        planner_config: Any) -> Any:
+    async def plan_step(self, planner: Planner, s: VehicleState, goal: np.ndarray, leg: int,
+                        planner_config: PlannerConfig) -> PlannerStep:
         """One planner tick from the boat's state ``s`` toward ``goal``: the step (its escape
         events recorded against ``leg``) and, unless it reached the goal, its setpoint made the
         streamed target, with the pace near obstacles. The seam every steering loop uses (the
@@ -535,8 +539,8 @@ class Connection:
             self._pace(pos)
         return step
 
-    def make_setpoint(self, pos: np.ndarray, step: Any, goal: np.ndarray,
-                      heading_deg: float | None = None, planner_config: Any = None
+    def make_setpoint(self, pos: np.ndarray, step: PlannerStep, goal: np.ndarray,
+                      heading_deg: float | None = None, planner_config: PlannerConfig | None = None
                       ) -> Setpoint | None:
         """The setpoint for a planner step, turned at most by the planner's ``max_turn_deg``
         (``planner_config`` default: the service's)."""

@@ -21,7 +21,9 @@ import numpy as np
 
 from ..errors import CommandRejected
 from ..planner.fence import Fence
+from ..planner.interface import Planner, PlannerStep
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
 from . import supervisor as sv
 from .backends.base import Setpoint, VehicleBackend
 from .report import RunReport
@@ -140,14 +142,14 @@ class FlightContext(Protocol):
         ...
 
     # ------------------------------------------------------------------ steering
-    def new_planner(self, planner_config: Any, goal: np.ndarray, *,
-                    avoid_traffic: bool = False) -> Any:
+    def new_planner(self, planner_config: PlannerConfig, goal: np.ndarray, *,
+                    avoid_traffic: bool = False) -> Planner:
         """The service's planner on :attr:`obstacles` toward ``goal`` (ConfigError when the
         config cannot make one); ``avoid_traffic``: wrapped in the rules of the road."""
         ...
 
-    async def plan_step(self, planner: Any, s: VehicleState, goal: np.ndarray, leg: int,
-                        planner_config: Any) -> Any:
+    async def plan_step(self, planner: Planner, s: VehicleState, goal: np.ndarray, leg: int,
+                        planner_config: PlannerConfig) -> PlannerStep:
         """One planner step from ``s``: its events recorded, its setpoint streamed."""
         ...
 

@@ -15,13 +15,14 @@ from __future__ import annotations
 import asyncio
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from ..errors import CommandRejected, ConfigError
 from ..planner.fence import Fence
+from ..planner.interface import Planner
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
 from ..scenario.charts import chart_land
 from ..scenario.mission import Mission, goals_from_items
 from . import supervisor as sv
@@ -39,7 +40,7 @@ _CRITICAL, _WARNING = 2, 4  # MAV_SEVERITY_*
 
 
 async def fly_mission(ctx: FlightContext, mission: Mission, *, arm: bool, set_guided: bool,
-                      planner_config: Any) -> None:
+                      planner_config: PlannerConfig) -> None:
     """Fly ``mission`` to its end (see the module docstring)."""
     cfg = ctx.config
     await ctx.link_up()
@@ -101,7 +102,8 @@ async def _prepare(ctx: FlightContext, mission: Mission) -> Mission:
     return mission
 
 
-async def _ticks(ctx: FlightContext, planner: Any, mission: Mission, pcfg: Any) -> None:
+async def _ticks(ctx: FlightContext, planner: Planner, mission: Mission,
+                 pcfg: PlannerConfig) -> None:
     """One planner step each time the boat has covered the planner's ``step_m``, at once when
     it is within the goal tolerance."""
     tolerance = float(pcfg.goal_tolerance_m)

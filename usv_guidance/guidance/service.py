@@ -44,7 +44,10 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsvGuidanceError
+from ..planner.interface import Planner, PlannerStep
 from ..planner.obstacles import Obstacles
+from ..planner.settings import PlannerConfig
+from ..planner.traffic.colregs import ColregsConfig
 from ..scenario.mission import Mission
 from . import supervisor as sv
 from .ais_avoidance import Traffic
@@ -69,7 +72,7 @@ class GuidanceService:
     def __init__(
         self,
         config: ServiceConfig,
-        planner_config: Any,
+        planner_config: PlannerConfig,
         backend: VehicleBackend,
         *,
         mission: Mission | None = None,
@@ -80,7 +83,7 @@ class GuidanceService:
         set_guided: bool = False,
         arm: bool = False,
         on_record: Callable[[dict[str, Any]], None] | None = None,
-        colregs: Any = None,
+        colregs: ColregsConfig | None = None,
     ) -> None:
         self.connection = Connection(
             config, planner_config, backend, planner_name=planner_name or config.planner,
@@ -96,7 +99,7 @@ class GuidanceService:
         return self.connection.config
 
     @property
-    def planner_config(self) -> Any:
+    def planner_config(self) -> PlannerConfig:
         return self.connection.planner_config
 
     @property
@@ -138,8 +141,8 @@ class GuidanceService:
         the connection closes (``async for ev in svc.events()``)."""
         return self.connection.events()
 
-    async def plan_step(self, planner: Any, s: VehicleState, goal: np.ndarray, leg: int,
-                        pcfg: Any) -> Any:
+    async def plan_step(self, planner: Planner, s: VehicleState, goal: np.ndarray, leg: int,
+                        pcfg: PlannerConfig) -> PlannerStep:
         """One planner tick (:meth:`.connection.Connection.plan_step`)."""
         return await self.connection.plan_step(planner, s, goal, leg, pcfg)
 
@@ -161,7 +164,7 @@ class GuidanceService:
 
     # ------------------------------------------------------------------ flights
     async def fly(self, mission: Mission, *, arm: bool = False, set_guided: bool = False,
-                  planner_config: Any = None) -> RunReport:
+                  planner_config: PlannerConfig | None = None) -> RunReport:
         """Fly ``mission`` to its end; its :class:`RunReport` (outcome "reached", "aborted",
         "stopped" or "failed"). ``set_guided``/``arm``: select GUIDED / arm first (else wait,
         up to ``ready_timeout_s``, for the operator to). ``planner_config``: this mission's
@@ -173,8 +176,8 @@ class GuidanceService:
             planner_config=self._planner_config(planner_config)))
 
     async def assist(self, *, obstacles: Obstacles | Sequence[Mission] | None = None,
-                     arm: bool = False, auto: bool = False, planner_config: Any = None
-                     ) -> RunReport:
+                     arm: bool = False, auto: bool = False,
+                     planner_config: PlannerConfig | None = None) -> RunReport:
         """AUTO-assist the autopilot's current mission to its end (:mod:`.assisting`):
         ``obstacles`` beside the autopilot's fence (missions: theirs, moved into the EKF's
         frame); ``arm``/``auto``: arm / select AUTO first
@@ -187,7 +190,7 @@ class GuidanceService:
             obstacles=obstacles if obstacles is not None else Obstacles(), arm=arm, auto=auto,
             planner_config=self._planner_config(planner_config)))
 
-    def _planner_config(self, planner_config: Any) -> Any:
+    def _planner_config(self, planner_config: PlannerConfig | None) -> PlannerConfig:
         return self.connection.planner_config if planner_config is None else planner_config
 
     async def run(self, *, assist: bool = False,
