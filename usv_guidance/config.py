@@ -1,7 +1,8 @@
 """The whole config file: one frozen dataclass per section, loaded and validated up front.
 
 Each section of ``configs/default.yaml`` is a frozen dataclass owned by the module that uses it
-(``PlannerConfig`` in planner, ``ServiceConfig`` in service, ``SimConfig`` in sim); its ranges
+(``PlannerConfig`` in planner, ``ServiceConfig`` in service, ``SimConfig`` in sim, the boat's
+draft against ENC depths ``DepthRules`` in scenario.enc); its ranges
 live in field metadata. Validation is :mod:`usv_guidance.schema`'s: unknown keys and sections are
 rejected, and every failure is a :class:`ConfigError` naming the file and the dotted key, e.g.
 ``configs/demo.yaml: planner.pso.particles: expected an integer >= 4, got 0``.
@@ -49,6 +50,7 @@ _SECTIONS = {
     "service": (".guidance.service", "ServiceConfig"),
     "sim": (".sim.config", "SimConfig"),
     "colregs": (".planner.colregs", "ColregsConfig"),
+    "boat": (".scenario.enc", "DepthRules"),
 }
 
 
@@ -61,6 +63,7 @@ class Config:
     sim: Any
     source: str = "<defaults>"
     colregs: Any = None
+    boat: Any = None
 
 
 def load_config(path: str | Path | None = None) -> Config:

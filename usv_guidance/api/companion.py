@@ -32,6 +32,7 @@ from ..mavlink.endpoint import Endpoint, parse_endpoint
 from ..mavlink.tlog import TlogWriter
 from ..planner.apf import PLANNERS
 from ..scenario import Scenario, load_mission, mission_from_scenario
+from ..scenario.enc import DepthRules
 from ..scenario.mission import Mission
 from ..schema import replace_nested
 from .offline import as_config
@@ -60,13 +61,15 @@ class Session:
     signing_key: bytes | None
 
 
-def as_mission(mission: str | Path | Scenario | Mission) -> Mission:
-    """A loaded mission: a :class:`Mission` as is, a :class:`Scenario` converted, else a file."""
+def as_mission(mission: str | Path | Scenario | Mission, depth: DepthRules | None = None
+               ) -> Mission:
+    """A loaded mission: a :class:`Mission` as is, a :class:`Scenario` converted, else a file
+    (its ENC charts' depths judged against ``depth``, the config's ``boat`` section)."""
     if isinstance(mission, Mission):
         return mission
     if isinstance(mission, Scenario):
         return mission_from_scenario(mission)
-    return load_mission(mission)
+    return load_mission(mission, depth)
 
 
 def session(
@@ -85,7 +88,7 @@ def session(
     cfg = as_config(config)
     endpoint = (parse_endpoint(connect, source="<api>", key="connect")
                 if isinstance(connect, str) else connect)
-    m = as_mission(mission) if mission is not None else None
+    m = as_mission(mission, cfg.boat) if mission is not None else None
     planner_cfg = cfg.planner
     if m is not None and m.planner_overrides:
         planner_cfg = replace_nested(planner_cfg, m.planner_overrides, source=m.source,
@@ -174,7 +177,8 @@ class Companion:
         self.service = GuidanceService(
             cfg, s.planner_config, self.backend, mission=s.mission, planner_name=s.planner,
             seed=s.seed, events=events, one_shot=self._one_shot, set_guided=self._set_guided,
-            arm=self._arm, on_record=self._on_record, colregs=s.config.colregs)
+            arm=self._arm, on_record=self._on_record, colregs=s.config.colregs,
+            depth=s.config.boat)
         await self.service.connect()
         self._stack.push_async_callback(self.service.close)
 
@@ -204,7 +208,7 @@ class Companion:
         The report has ``reached``, ``legs_reached``, ``escapes``, ``outcome``, ``reason``...;
         the mission's own ``planner:`` overrides apply to it alone.
         """
-        m = as_mission(mission)
+        m = as_mission(mission, self.session.config.boat)
         pcfg = self.session.config.planner
         if m.planner_overrides:
             pcfg = replace_nested(pcfg, m.planner_overrides, source=m.source, key="planner")
@@ -218,7 +222,7 @@ class Companion:
         are ignored). ``arm`` / ``auto``: arm and select AUTO first. The figures are in the
         report's ``assist``."""
         # moved into the EKF's frame by the service, once it knows the origin
-        extra = [as_mission(m) for m in obstacles]
+        extra = [as_mission(m, self.session.config.boat) for m in obstacles]
         return await self._service.assist(obstacles=extra, arm=arm, auto=auto)
 
     def events(self) -> AsyncIterator[Event]:

@@ -19,6 +19,7 @@ from ..planner.colregs import ColregsConfig
 from ..planner.kinematic import RunResult, run
 from ..planner.traffic_run import run_with_traffic
 from ..scenario import Scenario, load_scenario
+from ..scenario.enc import DepthRules
 from ..schema import replace_nested
 
 __all__ = ["PlanResult", "plan", "as_config", "as_scenario"]
@@ -28,9 +29,10 @@ __all__ = ["PlanResult", "plan", "as_config", "as_scenario"]
 PlanResult = RunResult
 
 
-def as_scenario(scenario: str | Path | Scenario) -> Scenario:
-    """A loaded scenario: a :class:`Scenario` as is, else the file at that path."""
-    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+def as_scenario(scenario: str | Path | Scenario, depth: DepthRules | None = None) -> Scenario:
+    """A loaded scenario: a :class:`Scenario` as is, else the file at that path (its ENC
+    charts' depths judged against ``depth``, the config's ``boat`` section)."""
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario, depth)
 
 
 def as_config(config: str | Path | Config | None) -> Config:
@@ -56,8 +58,8 @@ def plan(
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r} (known: {', '.join(PLANNERS)})")
-    sc = as_scenario(scenario)
     full = None if isinstance(config, PlannerConfig) else as_config(config)
+    sc = as_scenario(scenario, full.boat if full is not None else None)
     base = full.planner if full is not None else config
     planner_cfg = replace_nested(base, sc.planner_overrides, source=sc.source, key="planner")
     if sc.vessels:

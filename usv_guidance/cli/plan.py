@@ -46,8 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def main(args: argparse.Namespace) -> int:
     if args.plot is not None:
         require_matplotlib("--plot")
-    scenario = load_scenario(args.scenario)
     config = load_config(args.config)
+    scenario = load_scenario(args.scenario, depth=config.boat)
     result = plan(scenario, args.planner, config, seed=args.seed)
     if args.json is not None:
         write_atomic(args.json, lambda f: json.dump(result.to_dict(), f, indent=1))

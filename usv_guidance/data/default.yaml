@@ -1,9 +1,10 @@
 # usv-guidance default configuration.
-# Four sections, each owned by the module that reads it:
+# Five sections, each owned by the module that reads it:
 #   planner: the improved APF + PSO planner (usv_guidance/planner/apf.py, PlannerConfig)
 #   service: the MAVLink companion service (usv_guidance/guidance/service.py, ServiceConfig)
 #   sim:     the built-in mock SITL (usv_guidance/sim/config.py, SimConfig)
 #   colregs: other vessels and the rules of the road (usv_guidance/planner/colregs.py, ColregsConfig)
+#   boat:    the boat's draft against ENC chart depths (usv_guidance/scenario/enc.py, DepthRules)
 # Every key is optional (its default is the value shown); an unknown key is an error.
 
 planner:
@@ -132,7 +133,7 @@ service:
   geofence_radius_m: 0.0      # 0 = off; else setpoints stay within this of the EKF origin
   geofence_polygon_ned: []    # optional inclusion polygon [[n, e], ...] in metres
   use_autopilot_fence: true   # download the fence: exclusions become obstacles
-  charts: []                  # land charts (GeoJSON or .shp) placed about the EKF origin
+  charts: []                  # charts (GeoJSON, .shp, .gpkg, ENC .000 or a folder of them) about the EKF origin
   chart_margin_m: 3000        # charts clipped to the boat and goals grown by this, m (0: not)
   stale_timeout_s: 2.0        # no position for this long: stop streaming and command HOLD
   connect_timeout_s: 30.0     # wait this long for the heartbeat (position, origin: readiness)
@@ -212,3 +213,11 @@ colregs:
   max_alteration_deg: 90.0    # largest alteration from the desired course considered, deg
   ais_rate_hz: 5.0            # AIS_VESSEL asked of the autopilot per second (one vessel each); 0 = off
   contact_timeout_s: 60.0     # an AIS contact silent this long is dropped (AP_AIS re-sends every 30 s), s
+
+boat:
+  # The boat against an ENC chart's depths (S-57 cells in charts:, usv_guidance/scenario/enc.py,
+  # docs/charts.md): water shallower than draft_m + safety_depth_m is no-go, as land is.
+  draft_m: 0.5                # the hull's draft, m
+  safety_depth_m: 0.5         # water wanted under the keel besides, m (so 1.0 m of water in all)
+  danger_radius_m: 10.0       # berth round a charted rock, wreck, obstruction or shallow sounding, m
+                              # (an ENC position is good to a few metres; the planner adds its margin)

@@ -61,6 +61,7 @@ from ..planner.apf import PLANNERS, make_planner
 from ..planner.fence import Fence
 from ..planner.obstacles import Obstacles
 from ..scenario.charts import chart_land
+from ..scenario.enc import DepthRules
 from ..scenario.mission import Mission, fence_from_items, goals_from_items
 from ..schema import bounded as _f  # short names: ServiceConfig's fields are mostly these
 from ..schema import bounded as _i
@@ -107,7 +108,7 @@ class ServiceConfig:
     geofence_radius_m: float = _f(0.0, 0.0, 100000.0, help="0 = off; around the EKF origin")
     geofence_polygon_ned: tuple[tuple[float, float], ...] = ()
     use_autopilot_fence: bool = True
-    charts: tuple[str, ...] = ()  # land charts (GeoJSON/.shp), placed about the EKF origin
+    charts: tuple[str, ...] = ()  # charts (GeoJSON/.shp/.gpkg/ENC), about the EKF origin
     chart_margin_m: float = _f(3000.0, 0.0, 100000.0, help="clip charts to boat+goals grown by")
     stale_timeout_s: float = _f(2.0, 0.1, 60.0, exclusive=True)
     connect_timeout_s: float = _f(30.0, 0.1, 3600.0, exclusive=True)
@@ -283,8 +284,10 @@ class GuidanceService:
         arm: bool = False,
         on_record: Callable[[dict[str, Any]], None] | None = None,
         colregs: Any = None,
+        depth: DepthRules | None = None,
     ) -> None:
         self.config = config
+        self.depth = depth  # the boat's draft against ENC charts' depths (None: the defaults)
         self.planner_config = planner_config
         self.backend = backend
         self.clock: Clock = backend.clock
@@ -710,7 +713,7 @@ class GuidanceService:
             boat = self.backend.state.position_ned
             around = mission.goals if boat is None else np.vstack([boat, mission.goals])
             land = await asyncio.to_thread(chart_land, cfg.charts, await self._origin(),
-                                           around, cfg.chart_margin_m)
+                                           around, cfg.chart_margin_m, self.depth)
             obstacles = obstacles.merged(Obstacles(polygons=tuple(land)))
         self._obstacles = obstacles
         self._geofence = geofence(fence, cfg)

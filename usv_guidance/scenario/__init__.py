@@ -11,15 +11,17 @@ The format (other tools read it too, so the keys are a contract)::
     origin: {lat: -35.363262, lon: 149.165237}  # optional geodetic origin of the frame
     planner: {}              # optional overrides of the config's planner section
     vessels: []              # optional other vessels that move (see scenario/vessels.py)
-    charts: [coast.geojson]  # optional land (GeoJSON or .shp), paths relative to this file;
-                             # needs origin. start/goal/goals may then be {lat: .., lon: ..}
+    charts: [coast.geojson]  # optional land (GeoJSON, .shp, .gpkg; S-57 .000 cells or folders
+                             # of them, docs/charts.md), paths relative to this file; needs
+                             # origin. start/goal/goals may then be {lat: .., lon: ..}
     chart_margin_m: 3000     # charts are clipped to the box around start and goals grown by
                              # this much (0: not clipped)
 
 The keys are described by :class:`ScenarioFile` and its entry types and checked by
 :mod:`usv_guidance.schema`, as config files are; what spans keys (goal or goals, start and goals
 outside the obstacles, the planner overrides against the planner's schema) is checked here.
-Every problem is a :class:`ConfigError` naming the file and the key.
+Every problem is a :class:`ConfigError` naming the file and the key. An ENC chart's shallow
+water is judged against ``depth`` (the config's ``boat`` section; its defaults when not given).
 
 A :class:`Scenario` is a :class:`Mission` with a start: ``plan``, ``sim`` and the benches fly it
 from its start; the service flies the mission part (:func:`load_mission`) from wherever the boat
@@ -43,6 +45,7 @@ from ..planner.obstacles import Obstacles
 from ..planner.traffic import Vessel
 from ..schema import Convert, from_mapping, load_yaml, replace_nested, show, to_float
 from .charts import chart_land
+from .enc import DepthRules
 from .mission import Mission
 from .vessels import parse_vessels
 
@@ -154,20 +157,20 @@ class ScenarioFile:
     planner: dict[str, Any] | None = None
     vessels: Annotated[Any, Convert(_as_given)] = None  # parse_vessels checks it
     charts: tuple[Chart, ...] | None = field(
-        default=None, metadata={"items": "chart file paths (GeoJSON or .shp)"})
+        default=None, metadata={"items": "chart paths (GeoJSON, .shp, .gpkg, S-57 cells)"})
     chart_margin_m: float = field(default=3000.0, metadata={
         "min": 0.0, "max": MAX_COORD_M, "help": "clip charts to start/goals grown by this, m"})
 
 
 # ---------------------------------------------------------------------- loading
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file."""
-    return parse_scenario(load_yaml(path), source=str(path))
+def load_scenario(path: str | Path, depth: DepthRules | None = None) -> Scenario:
+    """Read and validate a scenario file (ENC depths judged against ``depth``)."""
+    return parse_scenario(load_yaml(path), source=str(path), depth=depth)
 
 
-def load_mission(path: str | Path) -> Mission:
+def load_mission(path: str | Path, depth: DepthRules | None = None) -> Mission:
     """A mission file (the scenario format) as the :class:`Mission` the service flies."""
-    return mission_from_scenario(load_scenario(path))
+    return mission_from_scenario(load_scenario(path, depth))
 
 
 def mission_from_scenario(sc: Scenario) -> Mission:
@@ -175,7 +178,8 @@ def mission_from_scenario(sc: Scenario) -> Mission:
     return Mission(**{f.name: getattr(sc, f.name) for f in fields(Mission)})
 
 
-def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
+def parse_scenario(data: Any, *, source: str = "<memory>", depth: DepthRules | None = None
+                   ) -> Scenario:
     """Validate a scenario mapping (as loaded from YAML)."""
     if not isinstance(data, Mapping):
         raise ConfigError(source, "", "expected a mapping at the top level")
@@ -185,7 +189,7 @@ def parse_scenario(data: Any, *, source: str = "<memory>") -> Scenario:
     obstacles = Obstacles.from_shapes(
         [(e.center, e.radius) for e in entries if isinstance(e, CircleEntry)],
         [e.polygon for e in entries if isinstance(e, PolygonEntry)]
-        + _chart_polygons(f, goals, source),
+        + _chart_polygons(f, goals, source, depth),
     )
     overrides = f.planner or {}
     # Checked now against the planner's defaults, though applied later over the config's
@@ -236,7 +240,8 @@ def _latlon_points(data: Mapping[str, Any], source: str) -> Mapping[str, Any]:
     return out
 
 
-def _chart_polygons(f: ScenarioFile, goals: np.ndarray, source: str) -> list[np.ndarray]:
+def _chart_polygons(f: ScenarioFile, goals: np.ndarray, source: str,
+                    depth: DepthRules | None) -> list[np.ndarray]:
     """The charts' land as pieces in the frame, clipped around start and goals."""
     if not f.charts:
         return []
@@ -248,7 +253,7 @@ def _chart_polygons(f: ScenarioFile, goals: np.ndarray, source: str) -> list[np.
     out: list[np.ndarray] = []
     for i, chart in enumerate(f.charts):
         try:
-            land = chart_land([base / chart], f.origin, around, f.chart_margin_m)
+            land = chart_land([base / chart], f.origin, around, f.chart_margin_m, depth)
         except ConfigError as exc:  # named from the scenario, then the chart and its feature
             raise ConfigError(source, f"charts[{i}]", str(exc)) from None
         out.extend(land)

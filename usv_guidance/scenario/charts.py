@@ -1,9 +1,20 @@
-"""Charts: land from GeoJSON or ESRI shapefiles, as obstacles in the scenario's local frame.
+"""Charts: land from GeoJSON, shapefiles, GeoPackages or ENC cells, as obstacles in the frame.
 
-* GeoJSON: an RFC 7946 FeatureCollection in lon/lat WGS 84. Polygon and MultiPolygon features
-  are land (or any obstacle); their holes are water. Features without geometry are skipped.
-* Shapefiles (``.shp`` with its ``.shx``/``.dbf``, read with pyshp): polygon shapes, taken to be
-  lon/lat WGS 84 as GeoJSON is.
+* GeoJSON: a FeatureCollection, in lon/lat WGS 84 (RFC 7946) or in the projection its legacy
+  ``crs`` member names (``{"type": "name", "properties": {"name": "EPSG:3067"}}``). Polygon and
+  MultiPolygon features are land (or any obstacle); their holes are water. LineString and
+  MultiLineString features are coastlines with the land on their left (OpenStreetMap's
+  ``natural=coastline``), closed into land against the chart's bounds (:mod:`.coast`; the
+  file's ``bbox`` when it has one, else the extent of its positions). Features without
+  geometry are skipped.
+* Shapefiles (``.shp`` with its ``.shx``/``.dbf``, read with pyshp): polygon or line shapes, in
+  the projection of the ``.prj`` beside it (lon/lat WGS 84 without one).
+* GeoPackages (``.gpkg``, read with pyogrio): every layer's polygons and lines, in the layer's
+  own projection.
+* ENC: IHO S-57 cells (``.000``) or directories of them, read with pyogrio: land, and water too
+  shallow for the boat's draft (:mod:`.enc`, the table in docs/charts.md).
+
+A projected chart is converted to lon/lat with pyproj (imported only then) before anything else.
 
 Every ring is checked (closed, at least 4 positions, lon/lat in range, not self-intersecting)
 and the first problem is a :class:`ConfigError` naming the chart file and the feature. The land
@@ -16,6 +27,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,14 +38,29 @@ from shapely.geometry import Polygon, box
 from ..errors import ConfigError
 from ..geo import GeoOrigin, latlon_to_ned
 from ..planner.tiles import pieces
+from .coast import close_coastlines
+from .enc import ChartFeatures, DepthRules, enc_cells, read_enc
 
 __all__ = ["read_chart", "chart_pieces", "chart_land"]
 
 _POLYGON_TYPES = ("Polygon", "MultiPolygon")
+_LINE_TYPES = ("LineString", "MultiLineString")
 
 
-def read_chart(path: str | Path, origin: GeoOrigin) -> list[Polygon]:
-    """The land polygons of one chart file, in [north, east] metres about ``origin``.
+@dataclass
+class _Source:
+    """A vector chart file as read: its features, its projection (None: lon/lat WGS 84) and
+    its declared bounds (None: the extent of its positions)."""
+
+    features: Iterator[tuple[str, Any]]
+    crs: Any = None
+    bounds: tuple[float, float, float, float] | None = None
+
+
+def read_chart(path: str | Path, origin: GeoOrigin, depth: DepthRules | None = None
+               ) -> list[Polygon]:
+    """The land polygons of one chart (a file, or a directory of ENC cells), in [north, east]
+    metres about ``origin``; ENC water shallower than ``depth`` asks is land too.
 
     The file is walked once in Python (its structure); the per-position work (range and
     closure checks, the conversion to metres, building and validating the polygons) is done
@@ -42,26 +69,44 @@ def read_chart(path: str | Path, origin: GeoOrigin) -> list[Polygon]:
     """
     src = str(path)
     p = Path(path)
+    if p.is_dir() or (p.is_file() and p.suffix.lower() == ".000"):
+        rules = depth or DepthRules()
+        cells = ChartFeatures.join([read_enc(c, rules) for c in enc_cells(p)])
+        return _enc_polygons(cells, origin)
     if not p.is_file():
         raise ConfigError(src, "", "chart file not found")
-    features = _shapefile(p) if p.suffix.lower() == ".shp" else _geojson(p)
-    rings = _Rings()
+    suffix = p.suffix.lower()
+    source = (_shapefile(p) if suffix == ".shp" else _geopackage(p) if suffix == ".gpkg"
+              else _geojson(p))
+    rings = _Rings(_to_lonlat(source.crs, src))
+    lines: list[np.ndarray] = []
+    line_at: list[str] = []
     try:
-        for where, geom in features:
+        for where, geom in source.features:
             if geom is None:
                 continue
             kind = geom.get("type") if isinstance(geom, dict) else None
-            if kind not in _POLYGON_TYPES:
-                raise ConfigError(src, where, f"geometry type {kind!r} (expected Polygon or "
-                                              "MultiPolygon)")
+            if kind not in _POLYGON_TYPES + _LINE_TYPES:
+                raise ConfigError(src, where, f"geometry type {kind!r} (expected Polygon, "
+                                              "MultiPolygon, or coastline LineStrings)")
             coords = geom.get("coordinates")
-            polys = coords if kind == "MultiPolygon" else [coords]
-            if not isinstance(polys, list):
+            parts = coords if kind in ("MultiPolygon", "MultiLineString") else [coords]
+            if not isinstance(parts, (list, tuple)):
                 raise ConfigError(src, where, "coordinates: expected a list of rings")
-            for i, poly in enumerate(polys):
-                at = (f"{where}.coordinates[{i}]" if kind == "MultiPolygon"
+            for i, part in enumerate(parts):
+                at = (f"{where}.coordinates[{i}]" if kind.startswith("Multi")
                       else f"{where}.coordinates")
-                rings.add_polygon(poly, src, at)
+                if kind in _LINE_TYPES:
+                    lines.append(_line(part, src, at))
+                    line_at.append(at)
+                else:
+                    rings.add_polygon(part, src, at)
+        if lines:  # closed in the chart's own projection, where its bounds are straight
+            bounds = source.bounds or _extent(rings.arrays + lines)
+            for k, poly in enumerate(close_coastlines(lines, line_at, bounds, src)):
+                rings.add_polygon([np.asarray(r.coords) for r in (poly.exterior,
+                                                                  *poly.interiors)],
+                                  src, f"coastline land[{k}]")
     except ConfigError as exc:  # raised after any problem earlier in the file
         rings.check(src, origin)
         raise exc from None
@@ -84,19 +129,80 @@ def chart_pieces(polygons: Sequence[Polygon], clip: tuple[np.ndarray, np.ndarray
 
 
 def chart_land(paths: Sequence[str | Path], origin: GeoOrigin | tuple[float, float],
-               around: np.ndarray, margin_m: float) -> list[np.ndarray]:
+               around: np.ndarray, margin_m: float, depth: DepthRules | None = None
+               ) -> list[np.ndarray]:
     """The charts' land about ``origin``, clipped to the points ``around`` (N, 2) grown by
-    ``margin_m`` (0: not clipped), as obstacle polygons (the pieces of :func:`chart_pieces`)."""
+    ``margin_m`` (0: not clipped), as obstacle polygons (the pieces of :func:`chart_pieces`);
+    ENC water shallower than ``depth`` asks (default :class:`DepthRules`) counts as land."""
     if not isinstance(origin, GeoOrigin):
         origin = GeoOrigin(*origin)
-    land = [poly for p in paths for poly in read_chart(p, origin)]
+    land = [poly for p in paths for poly in read_chart(p, origin, depth)]
     pts = np.asarray(around, dtype=float).reshape(-1, 2)
     clip = (pts.min(0) - margin_m, pts.max(0) + margin_m) if margin_m > 0 else None
     return chart_pieces(land, clip)
 
 
+def _enc_polygons(features: ChartFeatures, origin: GeoOrigin) -> list[Polygon]:
+    """ENC features in metres: areas as they are, points and lines grown by their berth."""
+    def to_ne(ll: np.ndarray) -> np.ndarray:
+        n, e = latlon_to_ned(ll[:, 1], ll[:, 0], origin.lat, origin.lon)
+        return np.column_stack([n, e])
+
+    geoms = shapely.transform(features.geoms, to_ne)
+    grow = features.radius_m > 0
+    geoms[grow] = shapely.buffer(geoms[grow], features.radius_m[grow], quad_segs=4)
+    # A chart's areas are valid by its rules; make_valid rather than refuse a slip in one.
+    geoms = shapely.make_valid(geoms)
+    parts = shapely.get_parts(geoms)
+    parts = parts[shapely.get_type_id(parts) == 3]  # the polygons of any collection
+    return [g for g in parts if not g.is_empty]
+
+
+def _line(coords: Any, src: str, where: str) -> np.ndarray:
+    try:
+        xy = np.asarray(coords, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(src, where, "expected [x, y] positions") from None
+    if xy.ndim != 2 or xy.shape[1] < 2 or len(xy) < 2:
+        raise ConfigError(src, where, "expected a line of at least 2 [x, y] positions")
+    return xy[:, :2]
+
+
+def _extent(arrays: Sequence[np.ndarray]) -> tuple[float, float, float, float]:
+    xy = np.concatenate(arrays)
+    lo, hi = xy.min(0), xy.max(0)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+# ---------------------------------------------------------------------- projections
+def _crs(value: Any, src: str, key: str) -> Any:
+    """A pyproj CRS from what a file says (a name, an EPSG code, WKT); None if WGS 84 lon/lat."""
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
+    try:
+        crs = CRS.from_user_input(value)
+    except CRSError:
+        text = " ".join(str(value).split())
+        raise ConfigError(src, key, f"unknown coordinate reference system "
+                                    f"{text[:60]!r} (give an EPSG code or WKT)") from None
+    if crs.equals(CRS.from_user_input("OGC:CRS84"), ignore_axis_order=True):
+        return None
+    return crs
+
+
+def _to_lonlat(crs: Any, src: str) -> Any:
+    """A function (x, y) -> (lon, lat) from ``crs``, or None when it already is lon/lat."""
+    if crs is None:
+        return None
+    from pyproj import Transformer
+
+    tr = Transformer.from_crs(crs, "OGC:CRS84", always_xy=True)
+    return lambda x, y: tr.transform(x, y, errcheck=False)
+
+
 # ---------------------------------------------------------------------- readers
-def _geojson(path: Path) -> Iterator[tuple[str, Any]]:
+def _geojson(path: Path) -> _Source:
     src = str(path)
     try:
         data = json.loads(path.read_bytes())
@@ -107,13 +213,30 @@ def _geojson(path: Path) -> Iterator[tuple[str, Any]]:
     features = data.get("features")
     if not isinstance(features, list):
         raise ConfigError(src, "features", "expected a list of features")
+    crs = data.get("crs")
+    if crs is not None:  # GeoJSON 2008: {"type": "name", "properties": {"name": "EPSG:3067"}}
+        props = crs.get("properties") if isinstance(crs, dict) else None
+        name = props.get("name") if isinstance(props, dict) else None
+        if crs.get("type") != "name" or not isinstance(name, str):
+            raise ConfigError(src, "crs", "expected {type: name, properties: {name: "
+                                          "'EPSG:....'}}")
+        crs = _crs(name, src, "crs.properties.name")
+    bbox = data.get("bbox")
+    bounds = None
+    if isinstance(bbox, list) and len(bbox) in (4, 6):
+        b = [float(v) for v in bbox]
+        bounds = (b[0], b[1], b[3], b[4]) if len(b) == 6 else (b[0], b[1], b[2], b[3])
+    return _Source(_geojson_features(features, src), crs, bounds)
+
+
+def _geojson_features(features: list[Any], src: str) -> Iterator[tuple[str, Any]]:
     for i, feat in enumerate(features):
         if not isinstance(feat, dict) or feat.get("type") != "Feature":
             raise ConfigError(src, f"features[{i}]", "expected a GeoJSON Feature")
         yield f"features[{i}].geometry", feat.get("geometry")
 
 
-def _shapefile(path: Path) -> Iterator[tuple[str, Any]]:
+def _shapefile(path: Path) -> _Source:
     import shapefile  # pyshp
 
     src = str(path)
@@ -121,19 +244,56 @@ def _shapefile(path: Path) -> Iterator[tuple[str, Any]]:
         reader = shapefile.Reader(str(path))
     except (shapefile.ShapefileException, OSError, ValueError) as exc:
         raise ConfigError(src, "", f"not a readable shapefile ({exc})") from None
-    with reader:
-        for i, shape in enumerate(reader.iterShapes()):
-            if shape.shapeType == shapefile.NULL:
-                continue
-            yield f"shapes[{i}]", shape.__geo_interface__
+    prj = path.with_suffix(".prj")
+    crs = _crs(prj.read_text(errors="replace"), str(prj), "") if prj.is_file() else None
+
+    def shapes() -> Iterator[tuple[str, Any]]:
+        with reader:
+            for i, shape in enumerate(reader.iterShapes()):
+                if shape.shapeType == shapefile.NULL:
+                    continue
+                yield f"shapes[{i}]", shape.__geo_interface__
+
+    return _Source(shapes(), crs)
+
+
+def _geopackage(path: Path) -> _Source:
+    import pyogrio
+    from pyogrio.errors import DataLayerError, DataSourceError
+    from pyogrio.raw import read
+
+    src = str(path)
+    try:
+        layers = [str(n) for n, g in pyogrio.list_layers(src) if g is not None]
+        crs = {name: pyogrio.read_info(src, layer=name)["crs"] for name in layers}
+    except (DataSourceError, DataLayerError, OSError) as exc:
+        raise ConfigError(src, "", f"not a readable GeoPackage ({_first_line(exc)})") from None
+    given = {c for c in crs.values() if c}
+    if len(given) > 1:
+        raise ConfigError(src, "", f"layers in different projections ({', '.join(given)}): "
+                                   "give one chart file per projection")
+
+    def features() -> Iterator[tuple[str, Any]]:
+        for name in layers:
+            _, _, wkb, _ = read(src, layer=name, columns=[])
+            for i, g in enumerate(shapely.from_wkb(wkb)):
+                yield f"{name}[{i}]", None if g is None else g.__geo_interface__
+
+    return _Source(features(), _crs(given.pop(), src, "") if given else None)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else exc.__class__.__name__
 
 
 # ---------------------------------------------------------------------- checks
 class _Rings:
     """Every ring of a chart as read, checked and converted all at once by :meth:`check`."""
 
-    def __init__(self) -> None:
-        self.arrays: list[np.ndarray] = []  # (P_i, 2) lon/lat of each ring
+    def __init__(self, to_lonlat: Any = None) -> None:
+        self.to_lonlat = to_lonlat  # (x, y) -> (lon, lat) for a projected chart, else None
+        self.arrays: list[np.ndarray] = []  # (P_i, 2) lon/lat (or x/y) of each ring
         self.where: list[str] = []  # each ring's place in the file
         self.poly: list[int] = []  # the polygon each ring belongs to (its first is the shell)
         self.polys: list[str] = []  # each complete polygon's place in the file
@@ -165,7 +325,10 @@ class _Rings:
         """
         if not self.arrays:
             return []
-        ll = np.concatenate(self.arrays)
+        given = np.concatenate(self.arrays)
+        ll = given
+        if self.to_lonlat is not None:
+            ll = np.column_stack(self.to_lonlat(given[:, 0], given[:, 1]))
         sizes = np.array([len(a) for a in self.arrays])
         first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
         ring_of = np.repeat(np.arange(len(sizes)), sizes)
@@ -173,7 +336,7 @@ class _Rings:
         bad_pos = ~((np.abs(lat) <= 90) & (np.abs(lon) <= 180))  # NaN and inf fail too
         bad_range = np.zeros(len(sizes), dtype=bool)
         bad_range[ring_of[bad_pos]] = True
-        open_ring = (ll[first] != ll[first + sizes - 1]).any(axis=1)
+        open_ring = (given[first] != given[first + sizes - 1]).any(axis=1)
         bad = np.flatnonzero(bad_range | open_ring)
         poly = np.asarray(self.poly)
         # Polygons wholly before the first bad ring are built and their validity checked.
@@ -193,8 +356,9 @@ class _Rings:
             r = int(bad[0])
             if bad_range[r]:
                 at = int(np.flatnonzero(bad_pos[first[r]:first[r] + sizes[r]])[0])
+                what = "lon/lat" if self.to_lonlat is None else "position (no lon/lat in range)"
                 raise ConfigError(src, f"{self.where[r]}[{at}]",
-                                  f"lon/lat {ll[first[r] + at].tolist()} out of range")
+                                  f"{what} {given[first[r] + at].tolist()} out of range")
             raise ConfigError(src, self.where[r], "ring is not closed (the last position must "
                                                   "repeat the first)")
         return list(built)
