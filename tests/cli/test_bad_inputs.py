@@ -129,7 +129,8 @@ REASON: dict[str, str] = {
     "s_yaml_unclosed_bracket.yaml": "line 2",
     "s_yaml_bad_indent.yaml": "line 5",
     "s_chart_not_json.yaml": "not_json.geojson: not a JSON file",
-    "s_chart_line_feature.yaml": "features[1].geometry: geometry type 'LineString'",
+    "s_chart_line_feature.yaml": "features[1].geometry.coordinates: an open coastline way needs "
+                                 "the bounds",
     "s_chart_bowtie.yaml": "features[0].geometry.coordinates: invalid polygon: self-intersection",
     "s_chart_lat_out_of_range.yaml": "out of range",
     "s_chart_no_origin.yaml": "needs origin",

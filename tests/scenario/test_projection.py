@@ -156,3 +156,22 @@ def test_an_unreadable_prj_names_it(tmp_path: Path) -> None:
         _load(tmp_path, "land.shp")
     assert "land.prj" in exc.value.reason and "unknown coordinate reference system" in \
         exc.value.reason and "\n" not in str(exc.value)
+
+
+def test_an_islet_way_needs_no_bbox_and_a_shapefiles_lines_close_on_its_header_bounds(
+        tmp_path: Path) -> None:
+    doc = _collection([{"type": "LineString", "coordinates": _square(-300, 300, 50)}])
+    (tmp_path / "islet.geojson").write_text(json.dumps(doc))
+    obs = _load(tmp_path, "islet.geojson")
+    assert obs.contains(np.array([-300.0, 300.0])) and not obs.contains(np.array([0.0, 0.0]))
+    # A UTM polyline shapefile: a bay's coast runs edge to edge of the file's own bbox (its
+    # header's), land north of it, up to that bbox.
+    coast = _project([_lonlat(200, -1000), _lonlat(-100, 0), _lonlat(200, 1000)], UTM34)
+    with shapefile.Writer(str(tmp_path / "coast"), shapeType=shapefile.POLYLINE) as w:
+        w.field("name", "C")
+        w.line([coast])
+        w.record("coast")
+    (tmp_path / "coast.prj").write_text(CRS(UTM34).to_wkt("WKT1_ESRI"))
+    obs = _load(tmp_path, "coast.shp")
+    assert obs.contains(np.array([[100.0, 0.0], [150.0, -100.0]])).all()
+    assert not obs.contains(np.array([[-200.0, 0.0], [-300.0, 300.0]])).any()

@@ -4,13 +4,13 @@
   ``crs`` member names (``{"type": "name", "properties": {"name": "EPSG:3067"}}``). Polygon and
   MultiPolygon features are land (or any obstacle); their holes are water. LineString and
   MultiLineString features are coastlines with the land on their left (OpenStreetMap's
-  ``natural=coastline``), closed into land against the chart's bounds (:mod:`.coast`; the
-  file's ``bbox`` when it has one, else the extent of its positions). Features without
-  geometry are skipped.
+  ``natural=coastline``), closed into land against the chart's bounds (:mod:`.coast`): ways
+  that do not close on themselves need the file's ``bbox``, where the extract was cut.
+  Features without geometry are skipped.
 * Shapefiles (``.shp`` with its ``.shx``/``.dbf``, read with pyshp): polygon or line shapes, in
-  the projection of the ``.prj`` beside it (lon/lat WGS 84 without one).
+  the projection of the ``.prj`` beside it (lon/lat WGS 84 without one); bounds from its header.
 * GeoPackages (``.gpkg``, read with pyogrio): every layer's polygons and lines, in the layer's
-  own projection.
+  own projection; bounds the layers' extent.
 * ENC: IHO S-57 cells (``.000``) or directories of them, read with pyogrio: land, and water too
   shallow for the boat's draft (:mod:`.enc`, the table in docs/charts.md).
 
@@ -50,7 +50,7 @@ _LINE_TYPES = ("LineString", "MultiLineString")
 @dataclass
 class _Source:
     """A vector chart file as read: its features, its projection (None: lon/lat WGS 84) and
-    its declared bounds (None: the extent of its positions)."""
+    its declared bounds (None: not given)."""
 
     features: Iterator[tuple[str, Any]]
     crs: Any = None
@@ -102,7 +102,7 @@ def read_chart(path: str | Path, origin: GeoOrigin, depth: DepthRules | None = N
                 else:
                     rings.add_polygon(part, src, at)
         if lines:  # closed in the chart's own projection, where its bounds are straight
-            bounds = source.bounds or _extent(rings.arrays + lines)
+            bounds = source.bounds or _closed_extent(lines, line_at, src)
             for k, poly in enumerate(close_coastlines(lines, line_at, bounds, src)):
                 rings.add_polygon([np.asarray(r.coords) for r in (poly.exterior,
                                                                   *poly.interiors)],
@@ -168,9 +168,17 @@ def _line(coords: Any, src: str, where: str) -> np.ndarray:
     return xy[:, :2]
 
 
-def _extent(arrays: Sequence[np.ndarray]) -> tuple[float, float, float, float]:
-    xy = np.concatenate(arrays)
-    lo, hi = xy.min(0), xy.max(0)
+def _closed_extent(lines: Sequence[np.ndarray], where: Sequence[str], src: str
+                   ) -> tuple[float, float, float, float]:
+    """Bounds for coastline ways in a file that gives none: any box about them does if every
+    way closes on itself (an island); an open way can only end where the extract was cut."""
+    for ln, at in zip(lines, where, strict=True):
+        if (ln[0] != ln[-1]).any():
+            raise ConfigError(src, at, "an open coastline way needs the bounds the extract was "
+                                       "cut to: give the FeatureCollection a bbox [west, south, "
+                                       "east, north] (or give land as Polygons)")
+    xy = np.concatenate(lines)
+    lo, hi = xy.min(0) - 1.0, xy.max(0) + 1.0
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
@@ -246,6 +254,7 @@ def _shapefile(path: Path) -> _Source:
         raise ConfigError(src, "", f"not a readable shapefile ({exc})") from None
     prj = path.with_suffix(".prj")
     crs = _crs(prj.read_text(errors="replace"), str(prj), "") if prj.is_file() else None
+    bounds = tuple(float(v) for v in reader.bbox) if len(reader) else None
 
     def shapes() -> Iterator[tuple[str, Any]]:
         with reader:
@@ -254,7 +263,7 @@ def _shapefile(path: Path) -> _Source:
                     continue
                 yield f"shapes[{i}]", shape.__geo_interface__
 
-    return _Source(shapes(), crs)
+    return _Source(shapes(), crs, bounds)  # type: ignore[arg-type]
 
 
 def _geopackage(path: Path) -> _Source:
@@ -265,10 +274,15 @@ def _geopackage(path: Path) -> _Source:
     src = str(path)
     try:
         layers = [str(n) for n, g in pyogrio.list_layers(src) if g is not None]
-        crs = {name: pyogrio.read_info(src, layer=name)["crs"] for name in layers}
+        info = {name: pyogrio.read_info(src, layer=name, force_total_bounds=True)
+                for name in layers}
     except (DataSourceError, DataLayerError, OSError) as exc:
         raise ConfigError(src, "", f"not a readable GeoPackage ({_first_line(exc)})") from None
-    given = {c for c in crs.values() if c}
+    given = {i["crs"] for i in info.values() if i["crs"]}
+    boxes = np.array([i["total_bounds"] for i in info.values()], dtype=float).reshape(-1, 4)
+    boxes = boxes[np.isfinite(boxes).all(1)]
+    bounds = ((*boxes[:, :2].min(0).tolist(), *boxes[:, 2:].max(0).tolist())
+              if len(boxes) else None)
     if len(given) > 1:
         raise ConfigError(src, "", f"layers in different projections ({', '.join(given)}): "
                                    "give one chart file per projection")
@@ -279,7 +293,7 @@ def _geopackage(path: Path) -> _Source:
             for i, g in enumerate(shapely.from_wkb(wkb)):
                 yield f"{name}[{i}]", None if g is None else g.__geo_interface__
 
-    return _Source(features(), _crs(given.pop(), src, "") if given else None)
+    return _Source(features(), _crs(given.pop(), src, "") if given else None, bounds)
 
 
 def _first_line(exc: BaseException) -> str:
