@@ -18,12 +18,26 @@ from typing import Any
 import pytest
 
 from usv_guidance.api.ardupilot import ENV_VAR, RunningSitl, ardupilot_sitl, instance_is_free
+from usv_guidance.scenario.chart_cache import CACHE_ENV
 
 REPO = Path(__file__).resolve().parents[1]
 SITL_DIR = Path(os.environ.get(ENV_VAR) or REPO.parent / "shared" / "ardupilot-sitl")
 # Each test gets instances of its own, never reused in a session, so no two tests share ports
 # (not even with a SITL still winding down). Start well above the usual 0..9.
 _INSTANCES = itertools.count(60)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _chart_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Converted charts are cached in a directory of the session's, not the user's ~/.cache
+    (subprocesses inherit it); tests of the cache itself point it elsewhere."""
+    before = os.environ.get(CACHE_ENV)
+    os.environ[CACHE_ENV] = str(tmp_path_factory.mktemp("chart-cache"))
+    yield
+    if before is None:
+        os.environ.pop(CACHE_ENV, None)
+    else:
+        os.environ[CACHE_ENV] = before
 
 
 def next_free_instance() -> int:

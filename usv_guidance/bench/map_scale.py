@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing
+import os
 import resource
 import tempfile
 import time
@@ -36,6 +37,8 @@ SITE = (60.2, 21.5)  # lat, lon
 HALF_WIDTHS_KM = (1.0, 2.5, 5.0, 10.0, 20.0, 40.0, 85.0)
 # The old code: the last commit before charts (a full scan of every edge per query).
 BASELINE_REF = "0c818adb1257f0a39fc664544a074bcc74fb0c91"
+# Set by name, not imported: the baseline code has no chart cache to import it from.
+CHART_CACHE_ENV = "USV_GUIDANCE_CHART_CACHE"
 
 
 def gshhg_file() -> tuple[Path, Path]:
@@ -149,6 +152,7 @@ def _child(job: dict[str, Any], conn: Any) -> None:
     """
     import sys
 
+    os.environ[CHART_CACHE_ENV] = "off"  # the load measured is the cold one, every time
     if job["old_root"]:  # the code before charts, on the same land as plain polygons
         for name in [m for m in sys.modules if m.startswith("usv_guidance")]:
             del sys.modules[name]  # this module stays alive through its running function
@@ -274,6 +278,7 @@ def _load_child(job: dict[str, Any], conn: Any) -> None:
     """Load one chart scenario in a fresh process and build its grid: wall and CPU seconds."""
     import sys
 
+    os.environ[CHART_CACHE_ENV] = job.get("chart_cache") or "off"
     if job["old_root"]:
         for name in [m for m in sys.modules if m.startswith("usv_guidance")]:
             del sys.modules[name]
@@ -287,10 +292,12 @@ def _load_child(job: dict[str, Any], conn: Any) -> None:
 
 
 def load_times(half_km: float = 85.0, repeat: int = 5, *, ref: str | None = None,
-               repo: Path | None = None) -> list[dict[str, Any]]:
+               repo: Path | None = None, cached: bool = False) -> list[dict[str, Any]]:
     """Chart load (read, convert, cut, index) of one window, ``repeat`` times, each in a fresh
-    process; with ``ref``, the package at that git ref too, alternating, so both see the same
-    machine load. One row per load: code (``this`` or the ref), wall_s, cpu_s."""
+    process and with no chart cache; with ``ref``, the package at that git ref too, and with
+    ``cached``, this code's second load (from the cache a first load filled), alternating, so
+    all see the same machine load. One row per load: code (``this``, the ref or ``this,
+    cached``), wall_s, cpu_s."""
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         scen, _, vertices = write_chart(Path(tmp), half_km)
@@ -301,10 +308,15 @@ def load_times(half_km: float = 85.0, repeat: int = 5, *, ref: str | None = None
                                      Path(tmp) / "ref")
             if old is None:
                 raise ValueError(f"cannot check out {ref!r} with git")
-        codes = [("this", None)] + ([(ref, old)] if old else [])
+        codes = [("this", None, None)] + ([(ref, old, None)] if old else [])
+        if cached:
+            codes.append(("this, cached", None, str(Path(tmp) / "cache")))
+            _spawn({"scenario": str(scen), "old_root": None, "budget_s": 60.0,
+                    "chart_cache": codes[-1][2]}, target=_load_child)  # fills it
         for _ in range(repeat):
-            for code, root in codes:
-                job = {"scenario": str(scen), "old_root": root, "budget_s": 60.0}
+            for code, root, cache in codes:
+                job = {"scenario": str(scen), "old_root": root, "budget_s": 60.0,
+                       "chart_cache": cache}
                 rows.append({"code": code, "vertices": vertices,
                              **_spawn(job, target=_load_child)})
     return rows

@@ -36,8 +36,9 @@ import shapely
 from shapely.geometry import Polygon, box
 
 from ..errors import ConfigError
-from ..geo import GeoOrigin, latlon_to_ned
+from ..geo import GeoOrigin, latlon_to_ned, ned_to_latlon
 from ..planner.tiles import pieces
+from . import chart_cache
 from .coast import close_coastlines
 from .enc import ChartFeatures, DepthRules, enc_cells, read_enc
 
@@ -113,19 +114,23 @@ def read_chart(path: str | Path, origin: GeoOrigin, depth: DepthRules | None = N
     return rings.check(src, origin)
 
 
-def chart_pieces(polygons: Sequence[Polygon], clip: tuple[np.ndarray, np.ndarray] | None
+def chart_pieces(cut: Sequence[np.ndarray], clip: tuple[np.ndarray, np.ndarray] | None
                  ) -> list[np.ndarray]:
-    """Chart land (metres) clipped to the box ``clip`` = (lo, hi) [n, e] when given, as pieces."""
-    if clip is not None:
-        window = box(clip[0][0], clip[0][1], clip[1][0], clip[1][1])
-        clipped: list[Polygon] = []
-        for poly in polygons:
-            if not poly.intersects(window):
-                continue
-            geom = shapely.intersection(poly, window)
-            clipped.extend(g for g in getattr(geom, "geoms", [geom]) if isinstance(g, Polygon))
-        polygons = clipped
-    return pieces(polygons)
+    """Pieces (metres) clipped to the box ``clip`` = (lo, hi) [n, e] when given: those inside
+    it as they are, those across its edge cut there."""
+    if clip is None or not len(cut):
+        return list(cut)
+    lo, hi = np.asarray(clip[0], dtype=float), np.asarray(clip[1], dtype=float)
+    xy = np.concatenate(cut)
+    starts = np.concatenate([[0], np.cumsum([len(c) for c in cut])[:-1]])
+    mins, maxs = np.minimum.reduceat(xy, starts), np.maximum.reduceat(xy, starts)
+    inside = (mins >= lo).all(1) & (maxs <= hi).all(1)
+    across = ~inside & (maxs >= lo).all(1) & (mins <= hi).all(1)
+    window = box(lo[0], lo[1], hi[0], hi[1])
+    parts = shapely.get_parts(shapely.intersection(
+        np.array([Polygon(cut[i]) for i in np.flatnonzero(across)], dtype=object), window))
+    parts = parts[shapely.get_type_id(parts) == 3]  # Polygon: an edge or corner touched is none
+    return [cut[i] for i in np.flatnonzero(inside)] + pieces(parts)
 
 
 def chart_land(paths: Sequence[str | Path], origin: GeoOrigin | tuple[float, float],
@@ -133,13 +138,36 @@ def chart_land(paths: Sequence[str | Path], origin: GeoOrigin | tuple[float, flo
                ) -> list[np.ndarray]:
     """The charts' land about ``origin``, clipped to the points ``around`` (N, 2) grown by
     ``margin_m`` (0: not clipped), as obstacle polygons (the pieces of :func:`chart_pieces`);
-    ENC water shallower than ``depth`` asks (default :class:`DepthRules`) counts as land."""
+    ENC water shallower than ``depth`` asks (default :class:`DepthRules`) counts as land.
+
+    Each chart is read, checked and cut whole, once: its pieces are kept in lon/lat by
+    :mod:`.chart_cache`, for any origin and clip box, so a second load only converts them."""
     if not isinstance(origin, GeoOrigin):
         origin = GeoOrigin(*origin)
-    land = [poly for p in paths for poly in read_chart(p, origin, depth)]
+    cut = [piece for p in paths for piece in _chart_cut(Path(p), origin, depth)]
     pts = np.asarray(around, dtype=float).reshape(-1, 2)
     clip = (pts.min(0) - margin_m, pts.max(0) + margin_m) if margin_m > 0 else None
-    return chart_pieces(land, clip)
+    return chart_pieces(cut, clip)
+
+
+def _chart_cut(path: Path, origin: GeoOrigin, depth: DepthRules | None) -> list[np.ndarray]:
+    """One chart's pieces in metres about ``origin``, converted from the cache's lon/lat (also
+    on a miss, so a first and a second load give the same pieces)."""
+    lonlat = chart_cache.load(path, depth)
+    if lonlat is None:
+        metres = pieces(read_chart(path, origin, depth))
+        lonlat = _each(metres, lambda n, e: ned_to_latlon(n, e, origin.lat, origin.lon)[::-1])
+        chart_cache.store(path, depth, lonlat)
+    return _each(lonlat, lambda lon, lat: latlon_to_ned(lat, lon, origin.lat, origin.lon))
+
+
+def _each(arrays: list[np.ndarray], convert: Any) -> list[np.ndarray]:
+    """``convert(x, y) -> (x', y')`` applied to every (V, 2) array at once."""
+    if not arrays:
+        return []
+    xy = np.concatenate(arrays)
+    out = np.column_stack(convert(xy[:, 0], xy[:, 1]))
+    return np.split(out, np.cumsum([len(a) for a in arrays])[:-1])
 
 
 def _enc_polygons(features: ChartFeatures, origin: GeoOrigin) -> list[Polygon]:
@@ -380,8 +408,6 @@ class _Rings:
 
 def _lonlat_reason(reason: str, origin: GeoOrigin) -> str:
     """GEOS's reason ("Self-intersection[n e]") with the place given in lon/lat."""
-    from ..geo import ned_to_latlon
-
     head, _, rest = reason.partition("[")
     try:
         n, e = (float(v) for v in rest.rstrip("]").split()[:2])
