@@ -15,14 +15,17 @@ from __future__ import annotations
 import asyncio
 import os
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from ..api.ardupilot import ArduPilotSitlError, find_start_boat
 from ..api.assist_flight import MISSIONS, AssistResult, extra_distance, fly_assist
 from ..config import Config
 from ..errors import UsvGuidanceError
+from .markdown import Plots, fmt, pct, table
+from .results import PartResults
 
-__all__ = ["bench_part", "row"]
+__all__ = ["bench_part", "row", "AssistResults"]
 
 REAL_SPEEDUP = 30.0  # the test suite's real-SITL speed (steady on 2 shared cores)
 
@@ -48,7 +51,7 @@ def _fly_pair(mission: Any, config: Config, **kw: Any) -> dict[str, Any]:
 
 def bench_part(config: Config, *, quick: bool = False,
                sitl: str | os.PathLike[str] | None = None,
-               progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+               progress: Callable[[str], None] | None = None) -> AssistResults:
     """The AUTO-assist section: every mission on the mock, and on the real SITL when found
     (``sitl``, else $USV_GUIDANCE_ARDUPILOT_SITL); ``quick``: the first mission only."""
     missions = MISSIONS[:1] if quick else MISSIONS
@@ -75,7 +78,7 @@ def bench_part(config: Config, *, quick: bool = False,
                                   "error": str(exc).splitlines()[0] or repr(exc)})
         real = {"speedup": REAL_SPEEDUP, "rows": real_rows}
     svc = config.service
-    return {
+    return AssistResults({
         "method": (
             "Each mission is uploaded by the mission protocol (to the mock's core; to the real "
             "SITL over SERIAL1, the truth link) and flown with `Companion.assist(..., arm=True, "
@@ -93,4 +96,46 @@ def bench_part(config: Config, *, quick: bool = False,
                       "speed": m.speed, "rtl": m.rtl} for m in missions],
         "rows": rows,
         "real": real,
-    }
+    })
+
+
+# ---------------------------------------------------------------------- the report's section
+def _assist_rows(rows: list[dict[str, Any]]) -> list[list[str]]:
+    out = []
+    for r in rows:
+        if "error" in r:
+            out.append([f"`{r['mission']}`", f"failed: {r['error']}", *[""] * 7])
+            continue
+        out.append([f"`{r['mission']}`", fmt(r["reached"]), str(r["hull_contacts"]),
+                    pct(r["guided_share"]), str(r["takeovers"]), str(r["handbacks"]),
+                    fmt(r["least_clearance_m"], 1, " m"),
+                    f"{fmt(r['distance_m'], 0, ' m')} / {fmt(r['baseline_m'], 0, ' m')}",
+                    pct(r["extra_distance"])])
+    return out
+
+
+@dataclass(frozen=True)
+class AssistResults(PartResults):
+    """The AUTO-assist part: each mission assisted against plain AUTO, on the mock and on
+    real SITL."""
+
+    def section(self, plots: Plots) -> list[str]:
+        return _section(self.data)
+
+
+def _section(a: dict[str, Any]) -> list[str]:
+    header = ["mission", "reached", "hull contacts", "GUIDED share", "take-overs",
+              "hand-backs", "least hull clearance", "distance / plain AUTO", "extra distance"]
+    lines = ["## AUTO-assist", "", a["method"], ""]
+    lines += table(["mission", "waypoints", "obstacles", "track length", "DO_CHANGE_SPEED",
+                     "RTL at the end"],
+                    [[f"`{m['name']}`", str(m["waypoints"]), str(m["obstacles"]),
+                      fmt(m["length_m"], 0, " m"), fmt(m["speed"], 1, " m/s"), fmt(m["rtl"])]
+                     for m in a["missions"]])
+    lines += ["**On the mock**:", ""] + table(header, _assist_rows(a["rows"]))
+    real = a["real"]
+    if real.get("missing"):
+        return lines + [f"**On the real autopilot**: not measured: {real['missing']}.", ""]
+    lines += [f"**On the real autopilot** (ArduPilot Rover SITL, motorboat, speedup "
+              f"{real['speedup']:g}; truth from SIMSTATE):", ""]
+    return lines + table(header, _assist_rows(real["rows"]))

@@ -30,7 +30,7 @@ is.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Annotated, Any
@@ -46,6 +46,8 @@ from ..planner.traffic import Vessel
 from ..schema import Convert, from_mapping, load_yaml, replace_nested, show, to_float
 from .charts import chart_land
 from .enc import DepthRules
+from .gcs_files import SUFFIXES as GCS_SUFFIXES
+from .gcs_files import load_gcs_mission
 from .mission import Mission
 from .vessels import parse_vessels
 
@@ -73,11 +75,11 @@ class Scenario(Mission):
     start: np.ndarray = field(kw_only=True)
     vessels: tuple[Vessel, ...] = field(default=(), kw_only=True)
 
-    def shifted(self, d: np.ndarray) -> Scenario:
-        moved = tuple(replace(v, position=v.position + d,
-                              route=None if v.route is None else v.route + d)
+    def moved(self, f: Callable[[np.ndarray], np.ndarray]) -> Scenario:
+        moved = tuple(replace(v, position=f(v.position),
+                              route=None if v.route is None else f(v.route))
                       for v in self.vessels)
-        return replace(super().shifted(d), start=self.start + d, vessels=moved)
+        return replace(super().moved(f), start=f(self.start), vessels=moved)
 
 
 # ---------------------------------------------------------------------- the file's keys
@@ -169,7 +171,11 @@ def load_scenario(path: str | Path, depth: DepthRules | None = None) -> Scenario
 
 
 def load_mission(path: str | Path, depth: DepthRules | None = None) -> Mission:
-    """A mission file (the scenario format) as the :class:`Mission` the service flies."""
+    """A mission file as the :class:`Mission` the service flies: the scenario format (YAML), or
+    a ground station's QGroundControl ``.plan`` or ``.waypoints`` (QGC WPL 110) file; a YAML
+    file's ENC charts are judged against ``depth``."""
+    if Path(path).suffix.lower() in GCS_SUFFIXES:
+        return load_gcs_mission(path)
     return mission_from_scenario(load_scenario(path, depth))
 
 
