@@ -11,6 +11,11 @@ obstacles as their outlines (patches, so any map size draws), the track coloured
 autopilot's mode (AUTO, GUIDED, any other: :func:`split_by_mode`), the goals, each trap
 (crosses, limit cycles in another colour) and its virtual target, AUTO-assist's take-overs and
 hand-backs, and the heading over time.
+
+Over a chart (a scenario with an ``origin``), both maps carry a scale bar and lat/lon ticks
+(top and right); with ENC charts (:class:`~usv_guidance.scenario.charts.ChartLayers`) the depth
+areas are shaded by depth band, as a paper chart is, and the water too shallow for the boat is
+hatched apart from land.
 """
 
 from __future__ import annotations
@@ -21,23 +26,42 @@ from typing import IO
 
 import numpy as np
 
+from ..geo import GeoOrigin, latlon_to_ned, ned_to_latlon
 from ..planner.apf import PlannerConfig
 from ..planner.kinematic import RunResult
 from ..planner.metrics import headings
 from ..planner.obstacles import Obstacles
 from ..planner.traffic_run import TrafficRun
 from ..scenario import Scenario
+from ..scenario.charts import ChartLayers
 
-__all__ = ["plot_run", "FlightLog", "plot_flight", "mode_class", "split_by_mode", "time_in_modes"]
+__all__ = ["plot_run", "FlightLog", "plot_flight", "mode_class", "split_by_mode", "time_in_modes",
+           "DEPTH_BANDS", "depth_band"]
 
 # How a flown track is drawn per autopilot mode: AUTO (the autopilot's own mission), GUIDED
 # (the service steering), anything else.
 _MODE_STYLE = {"AUTO": ("tab:green", "AUTO"), "GUIDED": ("tab:blue", "GUIDED"),
                "other": ("0.55", "other modes")}
 
+# Depth bands by least depth (m below chart datum), shaded as paper charts do: drying ground
+# green, shallow water the darkest blue, deep water white; unknown depth grey.
+DEPTH_BANDS = ((-np.inf, 0.0, "drying", "#c9dfb4"), (0.0, 2.0, "0-2 m", "#86b8e8"),
+               (2.0, 5.0, "2-5 m", "#aacdf0"), (5.0, 10.0, "5-10 m", "#cde2f6"),
+               (10.0, 20.0, "10-20 m", "#e5effa"), (20.0, np.inf, "20 m and deeper", "#ffffff"))
+_UNKNOWN_DEPTH = "#dddddd"
 
-def plot_run(result: RunResult, scenario: Scenario, config: PlannerConfig, out: IO) -> None:
-    """Render ``result`` on ``scenario`` as a PNG into the binary file ``out``."""
+
+def depth_band(depth_m: np.ndarray) -> np.ndarray:
+    """The index into :data:`DEPTH_BANDS` of each least depth; -1 where it is unknown (NaN)."""
+    d = np.asarray(depth_m, dtype=float)
+    upper = np.array([b[1] for b in DEPTH_BANDS])
+    return np.where(np.isnan(d), -1, np.searchsorted(upper, d, side="right"))
+
+
+def plot_run(result: RunResult, scenario: Scenario, config: PlannerConfig, out: IO,
+             layers: ChartLayers | None = None) -> None:
+    """Render ``result`` on ``scenario`` as a PNG into the binary file ``out`` (over the ENC
+    ``layers`` of its charts when given)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -46,7 +70,7 @@ def plot_run(result: RunResult, scenario: Scenario, config: PlannerConfig, out: 
     fig, (ax, ax_h) = plt.subplots(1, 2, figsize=(12, 5.5),
                                    gridspec_kw={"width_ratios": [1.15, 1]})
     try:
-        _draw_map(ax, result, scenario, config)
+        _draw_map(ax, result, scenario, config, layers)
         _draw_heading(ax_h, result)
         fig.suptitle(f"{scenario.name}: {result.planner} planner, "
                      f"{'reached' if result.reached else 'not reached'}, "
@@ -57,8 +81,10 @@ def plot_run(result: RunResult, scenario: Scenario, config: PlannerConfig, out: 
         plt.close(fig)
 
 
-def _draw_map(ax, result: RunResult, scenario: Scenario, config: PlannerConfig) -> None:
+def _draw_map(ax, result: RunResult, scenario: Scenario, config: PlannerConfig,
+              layers: ChartLayers | None) -> None:
     obs = scenario.obstacles
+    _draw_layers(ax, layers)
     traffic: TrafficRun | None = getattr(result, "traffic", None)
     pts = np.vstack([result.path, scenario.start[None, :], scenario.goals,
                      result.virtual_targets,
@@ -84,18 +110,92 @@ def _draw_map(ax, result: RunResult, scenario: Scenario, config: PlannerConfig) 
     if len(vt):
         ax.plot(vt[:, 1], vt[:, 0], "*", ms=14, color="gold", mec="k",
                 label="virtual targets")
-    _chart_axes(ax, lo, hi)
+    _chart_axes(ax, lo, hi, scenario.origin)
     ax.set_title(f"dashed: repulsion range rho0 = {config.apf.rho0_m:g} m", fontsize=9)
 
 
-def _chart_axes(ax, lo: np.ndarray, hi: np.ndarray) -> None:
-    """East to the right, north up, metres to scale, over [lo, hi] ([n, e])."""
+def _chart_axes(ax, lo: np.ndarray, hi: np.ndarray, origin: GeoOrigin | None = None) -> None:
+    """East to the right, north up, metres to scale, over [lo, hi] ([n, e]); about a geodetic
+    ``origin``, a scale bar and lat/lon ticks too."""
     ax.set_xlim(lo[1], hi[1])
     ax.set_ylim(lo[0], hi[0])
     ax.set_aspect("equal")
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
     ax.legend(loc="lower right", fontsize=8)
+    if origin is not None:
+        _scale_bar(ax, float(hi[1] - lo[1]))
+        _lat_lon_ticks(ax, origin)
+
+
+def _scale_bar(ax, width_m: float) -> None:
+    """A bar of a round length (1, 2 or 5 x 10^k m) about a fifth of the map's width."""
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+    k = 10.0 ** np.floor(np.log10(max(width_m, 1.0) / 5))
+    length = max(m * k for m in (1, 2, 5) if m * k <= max(width_m, 1.0) / 5 * 1.5)
+    label = f"{length / 1000:g} km" if length >= 1000 else f"{length:g} m"
+    ax.add_artist(AnchoredSizeBar(ax.transData, length, label, "lower left", pad=0.4,
+                                  frameon=True, size_vertical=0, fontproperties={"size": 8}))
+
+
+def _lat_lon_ticks(ax, origin: GeoOrigin) -> None:
+    """Longitude along the top, latitude along the right (ArduPilot's arithmetic, about the
+    origin's parallel and meridian)."""
+    from matplotlib.ticker import FormatStrFormatter
+
+    lat0, lon0 = origin.lat, origin.lon
+    top = ax.secondary_xaxis("top", functions=(
+        lambda e: ned_to_latlon(np.zeros_like(e), e, lat0, lon0)[1],
+        lambda lon: latlon_to_ned(np.full_like(lon, lat0), lon, lat0, lon0)[1]))
+    right = ax.secondary_yaxis("right", functions=(
+        lambda n: ned_to_latlon(n, np.zeros_like(n), lat0, lon0)[0],
+        lambda lat: latlon_to_ned(lat, np.full_like(lat, lon0), lat0, lon0)[0]))
+    for axis, name in ((top.xaxis, "lon (deg)"), (right.yaxis, "lat (deg)")):
+        axis.set_major_formatter(FormatStrFormatter("%.4f"))
+        axis.set_label_text(name, fontsize=8)
+    top.tick_params(labelsize=7)
+    right.tick_params(labelsize=7)
+
+
+def _draw_layers(ax, layers: ChartLayers | None) -> None:
+    """Depth areas by band under everything, and the no-go water hatched over the obstacles."""
+    from matplotlib.collections import PatchCollection
+
+    if layers is None:
+        return
+    band = depth_band(layers.depth_m)
+    for k, (_, _, label, colour) in [(-1, (0, 0, "depth unknown", _UNKNOWN_DEPTH)),
+                                     *enumerate(DEPTH_BANDS)]:
+        shapes = [patch for a, b in zip(layers.areas, band, strict=True) if b == k
+                  for patch in _patches(a)]
+        if shapes:
+            ax.add_collection(PatchCollection(shapes, facecolor=colour, edgecolor="#7a9cc0",
+                                              lw=0.3, zorder=0))
+            ax.fill([], [], facecolor=colour, edgecolor="#7a9cc0", lw=0.3, label=label)
+    shapes = [patch for g in layers.nogo for patch in _patches(g)]
+    if shapes:
+        ax.add_collection(PatchCollection(shapes, facecolor="none", edgecolor="tab:red",
+                                          hatch="////", lw=0.6, zorder=3))
+        ax.fill([], [], facecolor="none", edgecolor="tab:red", hatch="////", lw=0.6,
+                label=f"too shallow (< {layers.limit_m:g} m)")
+
+
+def _patches(geom) -> list:
+    """Patches (east, north) of a polygon or multipolygon, holes cut out."""
+    import shapely
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+
+    out = []
+    for poly in shapely.get_parts(geom):
+        if poly.geom_type != "Polygon" or poly.is_empty:
+            continue
+        poly = shapely.geometry.polygon.orient(poly)  # holes wound against the outline
+        rings = [np.asarray(r.coords)[:, ::-1] for r in (poly.exterior, *poly.interiors)]
+        out.append(PathPatch(MplPath.make_compound_path(*(MplPath(r, closed=True)
+                                                          for r in rings))))
+    return out
 
 
 def _draw_traffic(ax, traffic: TrafficRun) -> None:
@@ -228,8 +328,9 @@ def time_in_modes(t: np.ndarray, modes: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def plot_flight(flight: FlightLog, out: IO) -> None:
-    """Render ``flight`` as a PNG into the binary file ``out``."""
+def plot_flight(flight: FlightLog, out: IO, layers: ChartLayers | None = None) -> None:
+    """Render ``flight`` as a PNG into the binary file ``out`` (over the ENC ``layers`` of its
+    scenario's charts when given)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -238,7 +339,7 @@ def plot_flight(flight: FlightLog, out: IO) -> None:
     fig, (ax, ax_h) = plt.subplots(1, 2, figsize=(12, 5.5),
                                    gridspec_kw={"width_ratios": [1.15, 1]})
     try:
-        _draw_flight_map(ax, flight)
+        _draw_flight_map(ax, flight, layers)
         _draw_flight_heading(ax_h, flight)
         times = flight.mode_times() if flight.assist_from_s is not None else {}
         assist = (f", AUTO {times['AUTO']:.0f} s, GUIDED {times['GUIDED']:.0f} s, "
@@ -262,7 +363,8 @@ def _draw_outlines(ax, obs: Obstacles) -> None:
         ax.add_collection(PatchCollection(patches, facecolor="0.35", edgecolor="0.2", lw=0.5))
 
 
-def _draw_flight_map(ax, flight: FlightLog) -> None:
+def _draw_flight_map(ax, flight: FlightLog, layers: ChartLayers | None) -> None:
+    _draw_layers(ax, layers)
     tr = flight.track
     if flight.modes:
         labelled: set[str] = set()
@@ -301,7 +403,8 @@ def _draw_flight_map(ax, flight: FlightLog) -> None:
     if len(flight.obstacles):
         ref, size = flight.obstacles.reference_points(), flight.obstacles.size()
         pts = np.vstack([pts, ref - size[:, None], ref + size[:, None]])
-    _chart_axes(ax, pts.min(0) - 20.0, pts.max(0) + 20.0)
+    _chart_axes(ax, pts.min(0) - 20.0, pts.max(0) + 20.0,
+                layers.origin if layers is not None else None)
 
 
 def _draw_flight_heading(ax, flight: FlightLog) -> None:

@@ -14,7 +14,7 @@ from ..api import plan
 from ..config import load_config
 from ..planner.apf import PLANNERS
 from ..planner.kinematic import RunResult
-from ..scenario import load_scenario
+from ..scenario import load_chart_layers, load_scenario
 from ..schema import replace_nested
 from ._flags import require_matplotlib, write_atomic
 
@@ -59,7 +59,8 @@ def main(args: argparse.Namespace) -> int:
 
         planner_cfg = replace_nested(config.planner, scenario.planner_overrides,
                                      source=scenario.source, key="planner")
-        write_atomic(args.plot, lambda f: plot_run(result, scenario, planner_cfg, f),
+        layers = load_chart_layers(args.scenario, config.boat)
+        write_atomic(args.plot, lambda f: plot_run(result, scenario, planner_cfg, f, layers),
                       binary=True)
     print(_summary(scenario.name, result))
     return 0 if result.reached else 1

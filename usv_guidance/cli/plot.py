@@ -22,12 +22,13 @@ from typing import Any
 
 import numpy as np
 
+from ..config import load_config
 from ..errors import ConfigError
 from ..geo import latlon_to_ned
 from ..guidance.events import read_events
 from ..mavlink.tlog import read_tlog
 from ..planner.obstacles import Obstacles
-from ..scenario import load_scenario
+from ..scenario import load_chart_layers, load_scenario
 from .figures import FlightLog, plot_flight
 
 __all__ = ["register", "main", "load_flight", "track_from_tlog", "track_from_events",
@@ -49,6 +50,9 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="the run's .tlog (default: the one beside LOG, if any)")
     p.add_argument("--scenario", type=Path, default=None, metavar="FILE",
                    help="scenario or mission file whose obstacles to draw")
+    p.add_argument("--config", type=Path, default=None,
+                   help="config file whose boat section sets the depth an ENC chart's water "
+                   "must have (default: packaged)")
     p.add_argument("-o", "--out", type=Path, default=None, metavar="OUT.png",
                    help="picture file (default: LOG's name with .png)")
     p.set_defaults(func=main)
@@ -62,14 +66,16 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError("<cli>", "plot", "drawing needs matplotlib; install it with "
                           "`pip install usv-guidance[plot]`") from None
     events_path, tlog_path = _paths(args.log, args.tlog)
-    scenario = load_scenario(args.scenario) if args.scenario is not None else None
+    depth = load_config(args.config).boat
+    scenario = load_scenario(args.scenario, depth) if args.scenario is not None else None
+    layers = load_chart_layers(args.scenario, depth) if args.scenario is not None else None
     flight = load_flight(events_path, tlog_path)
     if scenario is not None:
         flight = flight.with_scenario(scenario.obstacles, scenario.start, scenario.goals,
                                       scenario.name)
     out = args.out or args.log.with_name(_stem(args.log) + ".png")
     with open(out, "wb") as f:
-        plot_flight(flight, f)
+        plot_flight(flight, f, layers)
     times = flight.mode_times() if flight.assist_from_s is not None else {}
     assist = (f"; assisted: AUTO {times['AUTO']:.0f} s, GUIDED {times['GUIDED']:.0f} s, "
               f"{len(flight.takeovers)} take-over(s), {len(flight.handbacks)} hand-back(s)"

@@ -44,7 +44,7 @@ from ..planner.geometry import self_intersects, signed_area2
 from ..planner.obstacles import Obstacles
 from ..planner.traffic import Vessel
 from ..schema import Convert, from_mapping, load_yaml, replace_nested, show, to_float
-from .charts import chart_land
+from .charts import ChartLayers, chart_land, chart_layers
 from .enc import DepthRules
 from .gcs_files import SUFFIXES as GCS_SUFFIXES
 from .gcs_files import load_gcs_mission
@@ -61,6 +61,7 @@ __all__ = [
     "parse_scenario",
     "load_mission",
     "mission_from_scenario",
+    "load_chart_layers",
 ]
 
 # Coordinates beyond this many metres from the frame origin are rejected as absurd: a local
@@ -177,6 +178,20 @@ def load_mission(path: str | Path, depth: DepthRules | None = None) -> Mission:
     if Path(path).suffix.lower() in GCS_SUFFIXES:
         return load_gcs_mission(path)
     return mission_from_scenario(load_scenario(path, depth))
+
+
+def load_chart_layers(path: str | Path, depth: DepthRules | None = None) -> ChartLayers | None:
+    """For drawing: the depth areas and no-go water of a scenario file's ENC charts (none for
+    other charts) about its origin; None when it has no origin to place a chart by."""
+    source = str(path)
+    f = from_mapping(ScenarioFile, _latlon_points(load_yaml(path), source), source=source)
+    if f.origin is None:
+        return None
+    base = Path(source).parent
+    try:
+        return chart_layers([base / c for c in f.charts or ()], f.origin, depth)
+    except ConfigError as exc:
+        raise ConfigError(source, "charts", str(exc)) from None
 
 
 def mission_from_scenario(sc: Scenario) -> Mission:

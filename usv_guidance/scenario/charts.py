@@ -40,9 +40,9 @@ from ..geo import GeoOrigin, latlon_to_ned, ned_to_latlon
 from ..planner.tiles import pieces
 from . import chart_cache
 from .coast import close_coastlines
-from .enc import ChartFeatures, DepthRules, enc_cells, read_enc
+from .enc import NOGO, ChartFeatures, DepthRules, enc_cells, read_enc
 
-__all__ = ["read_chart", "chart_pieces", "chart_land"]
+__all__ = ["read_chart", "chart_pieces", "chart_land", "ChartLayers", "chart_layers"]
 
 _POLYGON_TYPES = ("Polygon", "MultiPolygon")
 _LINE_TYPES = ("LineString", "MultiLineString")
@@ -70,10 +70,8 @@ def read_chart(path: str | Path, origin: GeoOrigin, depth: DepthRules | None = N
     """
     src = str(path)
     p = Path(path)
-    if p.is_dir() or (p.is_file() and p.suffix.lower() == ".000"):
-        rules = depth or DepthRules()
-        cells = ChartFeatures.join([read_enc(c, rules) for c in enc_cells(p)])
-        return _enc_polygons(cells, origin)
+    if _is_enc(p):
+        return _enc_polygons(_enc_features(p, depth), origin)
     if not p.is_file():
         raise ConfigError(src, "", "chart file not found")
     suffix = p.suffix.lower()
@@ -170,8 +168,47 @@ def _each(arrays: list[np.ndarray], convert: Any) -> list[np.ndarray]:
     return np.split(out, np.cumsum([len(a) for a in arrays])[:-1])
 
 
-def _enc_polygons(features: ChartFeatures, origin: GeoOrigin) -> list[Polygon]:
-    """ENC features in metres: areas as they are, points and lines grown by their berth."""
+@dataclass(frozen=True)
+class ChartLayers:
+    """What ENC charts show besides their obstacles, in metres about ``origin``, for drawing:
+    the depth areas (``areas``, shapely polygons) and the least depth of each (``depth_m``,
+    NaN unknown), and the boat's no-go water (shallow areas, dangers grown by their berth)
+    apart from land; ``limit_m`` the depth the boat needs."""
+
+    origin: GeoOrigin
+    areas: list[Polygon]
+    depth_m: np.ndarray
+    nogo: list[Polygon]
+    limit_m: float
+
+
+def chart_layers(paths: Sequence[str | Path], origin: GeoOrigin,
+                 depth: DepthRules | None = None) -> ChartLayers:
+    """The depth areas and no-go water of the ENC charts among ``paths`` (others add none)."""
+    rules = depth or DepthRules()
+    feats = ChartFeatures.join([_enc_features(Path(p), rules) for p in paths
+                                if _is_enc(Path(p))])
+    nogo = feats.kind == NOGO
+    water = ChartFeatures(feats.geoms[nogo], feats.kind[nogo], feats.radius_m[nogo])
+    areas = _enc_polygons(ChartFeatures(feats.depth_areas, np.zeros(len(feats.depth_m)),
+                                        np.zeros(len(feats.depth_m))), origin, parts=False)
+    return ChartLayers(origin, areas, feats.depth_m, _enc_polygons(water, origin),
+                       rules.limit_m)
+
+
+def _is_enc(path: Path) -> bool:
+    return path.is_dir() or (path.is_file() and path.suffix.lower() == ".000")
+
+
+def _enc_features(path: Path, depth: DepthRules | None) -> ChartFeatures:
+    rules = depth or DepthRules()
+    return ChartFeatures.join([read_enc(c, rules) for c in enc_cells(path)])
+
+
+def _enc_polygons(features: ChartFeatures, origin: GeoOrigin, parts: bool = True
+                  ) -> list[Polygon]:
+    """ENC features in metres: areas as they are, points and lines grown by their berth; as
+    polygons (``parts``), or one (multi)polygon per feature."""
     def to_ne(ll: np.ndarray) -> np.ndarray:
         n, e = latlon_to_ned(ll[:, 1], ll[:, 0], origin.lat, origin.lon)
         return np.column_stack([n, e])
@@ -181,9 +218,11 @@ def _enc_polygons(features: ChartFeatures, origin: GeoOrigin) -> list[Polygon]:
     geoms[grow] = shapely.buffer(geoms[grow], features.radius_m[grow], quad_segs=4)
     # A chart's areas are valid by its rules; make_valid rather than refuse a slip in one.
     geoms = shapely.make_valid(geoms)
-    parts = shapely.get_parts(geoms)
-    parts = parts[shapely.get_type_id(parts) == 3]  # the polygons of any collection
-    return [g for g in parts if not g.is_empty]
+    if not parts:
+        return list(geoms)
+    pieces_ = shapely.get_parts(geoms)
+    pieces_ = pieces_[shapely.get_type_id(pieces_) == 3]  # the polygons of any collection
+    return [g for g in pieces_ if not g.is_empty]
 
 
 def _line(coords: Any, src: str, where: str) -> np.ndarray:
