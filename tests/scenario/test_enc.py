@@ -96,10 +96,12 @@ def test_the_config_boat_section_sets_the_depth_for_plan(tmp_path: Path) -> None
     assert plan(sc).reached
     with pytest.raises(ConfigError, match="start: .* inside an obstacle"):
         plan(sc, config=cfg)
-    cfg.write_text("boat: {draft_m: -1}\n")
-    with pytest.raises(ConfigError) as exc:
-        load_config(cfg)
-    assert exc.value.key == "boat.draft_m"
+    for bad, key in (("draft_m: -1", "boat.draft_m"),
+                     ("danger_radius_m: 0", "boat.danger_radius_m")):  # 0: dangers dropped
+        cfg.write_text(f"boat: {{{bad}}}\n")
+        with pytest.raises(ConfigError) as exc:
+            load_config(cfg)
+        assert exc.value.key == key
 
 
 def test_a_plan_across_the_harbour_keeps_off_the_shallows(tmp_path: Path) -> None:

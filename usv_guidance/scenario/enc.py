@@ -36,7 +36,7 @@ class DepthRules:
     safety_depth_m: float = field(default=0.5, metadata={
         "min": 0.0, "max": 30.0, "help": "water wanted under the keel, m"})
     danger_radius_m: float = field(default=10.0, metadata={
-        "min": 0.0, "max": 1000.0, "exclusive": True,
+        "min": 0.0, "max": 1000.0, "min_exclusive": True,
         "help": "clearance radius about a point danger (rock, wreck, sounding), m"})
 
     @property
