@@ -14,10 +14,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..config import Config, load_config
-from ..planner.apf import PLANNERS, PlannerConfig
-from ..planner.colregs import ColregsConfig
+from ..planner.factory import PLANNERS
 from ..planner.kinematic import RunResult, run
-from ..planner.traffic_run import run_with_traffic
+from ..planner.settings import PlannerConfig
+from ..planner.traffic.colregs import ColregsConfig
+from ..planner.traffic.run import run_with_traffic
 from ..scenario import Scenario, load_scenario
 from ..scenario.enc import DepthRules
 from ..schema import replace_nested
@@ -48,7 +49,7 @@ def plan(
 ) -> PlanResult:
     """Plan ``scenario`` offline (the paper's kinematic run) and return the result.
 
-    ``planner`` is one of :data:`~usv_guidance.planner.apf.PLANNERS`; ``config`` a config
+    ``planner`` is one of :data:`~usv_guidance.planner.factory.PLANNERS`; ``config`` a config
     file, a loaded :class:`Config`, or just its planner section; the scenario's own
     ``planner:`` overrides apply on top. The same inputs and seed give the same path.
 
@@ -63,7 +64,7 @@ def plan(
     base = full.planner if full is not None else config
     planner_cfg = replace_nested(base, sc.planner_overrides, source=sc.source, key="planner")
     if sc.vessels:
-        colregs = (full.colregs if full is not None else None) or ColregsConfig()
+        colregs = full.colregs if full is not None else ColregsConfig()
         return run_with_traffic(planner, planner_cfg, sc.obstacles, sc.start, sc.goals,
                                 sc.vessels, colregs=colregs, seed=seed).plan_result()
     return run(planner, planner_cfg, sc.obstacles, sc.start, sc.goals, seed=seed)

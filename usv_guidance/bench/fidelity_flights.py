@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..geo import latlon_to_ned, ned_to_latlon
+from ..api.ardupilot import scenario_home
+from ..geo import latlon_to_ned
 from ..scenario import DEFAULT_ORIGIN, Scenario, load_scenario
 from ..sim import SimConfig
 from ..sim.server import MockSitl
@@ -29,7 +30,7 @@ from .manoeuvres import SCENARIO_DIR, Manoeuvre, Step, Track
 from .open_loop import Setpoints, fly_open_loop, setpoints_from_tlog
 
 __all__ = ["SPEEDUP", "Launcher", "mock_config", "fly_mock", "fly_mock_mission", "fly_mock_open",
-           "fly_url", "fly_real", "fly_real_mission", "scenario_home", "run_script"]
+           "fly_url", "fly_real", "fly_real_mission", "run_script"]
 
 SPEEDUP = 25.0  # real SITL: fast enough, and not so fast its EKF loses GPS on a busy machine
 GUIDED = 15
@@ -291,14 +292,6 @@ def _recorder(url: str) -> Iterator[_Link]:
         stop.set()
         th.join(10)
         link.close()
-
-
-def scenario_home(sc: Scenario) -> tuple[float, float, float, float]:
-    """SITL's --home: the scenario's start, facing its first goal (as the mock boots)."""
-    o = sc.origin or DEFAULT_ORIGIN
-    lat, lon = ned_to_latlon(sc.start[0], sc.start[1], o.lat, o.lon)
-    d = sc.goals[0] - sc.start
-    return float(lat), float(lon), o.alt, math.degrees(math.atan2(d[1], d[0])) % 360
 
 
 def fly_real_mission(name: str, launch: Launcher, speedup: float = SPEEDUP

@@ -29,7 +29,7 @@ from typing import Any
 from ..bench.parts import PARTS, RunOptions
 from ..config import load_config
 from ..errors import ConfigError
-from ..planner.apf import PLANNERS
+from ..planner.factory import PLANNERS
 
 __all__ = ["register", "main"]
 

@@ -27,11 +27,11 @@ from typing import IO
 import numpy as np
 
 from ..geo import GeoOrigin, latlon_to_ned, ned_to_latlon
-from ..planner.apf import PlannerConfig
 from ..planner.kinematic import RunResult
 from ..planner.metrics import headings
 from ..planner.obstacles import Obstacles
-from ..planner.traffic_run import TrafficRun
+from ..planner.settings import PlannerConfig
+from ..planner.traffic.run import TrafficRun
 from ..scenario import Scenario
 from ..scenario.charts import ChartLayers
 

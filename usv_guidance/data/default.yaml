@@ -1,9 +1,9 @@
 # usv-guidance default configuration.
 # Five sections, each owned by the module that reads it:
-#   planner: the improved APF + PSO planner (usv_guidance/planner/apf.py, PlannerConfig)
+#   planner: the improved APF + PSO planner (usv_guidance/planner/settings.py, PlannerConfig)
 #   service: the MAVLink companion service (usv_guidance/guidance/service.py, ServiceConfig)
 #   sim:     the built-in mock SITL (usv_guidance/sim/config.py, SimConfig)
-#   colregs: other vessels and the rules of the road (usv_guidance/planner/colregs.py, ColregsConfig)
+#   colregs: other vessels and the rules of the road (usv_guidance/planner/traffic/colregs.py, ColregsConfig)
 #   boat:    the boat's draft against ENC chart depths (usv_guidance/scenario/enc.py, DepthRules)
 # Every key is optional (its default is the value shown); an unknown key is an error.
 
@@ -123,7 +123,12 @@ service:
   cruise_speed_m_s: 2.0       # DO_CHANGE_SPEED sent once flying; Rover WP_SPEED default 2
   max_speed_m_s: 3.0          # hard cap on any commanded speed
   # --- safety
-  obstacle_margin_m: 3.0      # no carrot segment within this of an obstacle: hull 1 m + 2 m tracking
+  obstacle_margin_m: 3.0      # no carrot segment within this of an obstacle: hull 1 m + 2 m tracking;
+                              # the boat's reported position closer than this is a pass under the margin
+  hull_radius_m: 1.0          # ... and closer than this a hull contact. Each is an event and a STATUSTEXT; a
+                              # contact ends the mission "failed" even at its goal, a pass under the margin is
+                              # said in the final reason (guidance/clearance.py) ...
+  fail_under_margin: false    # ... and fails the mission too when true
   assist_margin_m: 5.0        # AUTO-assist: take over when the mission's track ahead passes closer
   assist_lookahead_m: 15.0    # AUTO-assist: how far ahead along the track to look (m) ...
   assist_lookahead_s: 7.0     # ... or this long at the boat's speed, whichever is longer
@@ -205,7 +210,7 @@ sim:
 
 colregs:
   # Other vessels (a scenario's vessels: offline, the autopilot's AIS_VESSEL in the service),
-  # avoided by the rules of the road, COLREGs rules 13-17 (usv_guidance/planner/colregs.py).
+  # avoided by the rules of the road, COLREGs rules 13-17 (usv_guidance/planner/traffic/colregs.py).
   min_cpa_m: 50.0             # passing distance: a CPA below this is a risk of collision, m
   horizon_s: 120.0            # an encounter starts when its TCPA is within this, s
   head_on_deg: 10.0           # rule 14: reciprocal courses, the other ahead, within this, deg

@@ -30,12 +30,13 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import CommandRejected, ConfigError, UsvGuidanceError
-from ..planner.apf import make_planner
+from ..planner.factory import make_planner
 from ..planner.fence import Fence
 from ..planner.obstacles import Obstacles
 from ..scenario.enc import DepthRules
 from ..scenario.mission import fence_from_items
 from . import supervisor as sv
+from .ais_avoidance import Traffic
 from .backends.base import Setpoint, VehicleBackend
 from .deadline import Deadline, limit, within
 from .events import Event, EventLog
@@ -46,7 +47,6 @@ from .records import Recorder
 from .report import LoopTimings, RunReport
 from .service_config import ServiceConfig
 from .setpoint import geofence, make_setpoint, pace
-from .traffic import Traffic
 from .vehicle import Clock, VehicleState
 
 __all__ = ["Connection"]
@@ -381,7 +381,7 @@ class Connection:
         elif isinstance(action, sv.Record):
             self.record(action.type, **action.fields)
         elif isinstance(action, sv.Say):
-            self.say(action.text)
+            self.say(action.text, action.severity)
         elif isinstance(action, sv.EndMission):
             self._target = None
             self._position.set()  # wakes the plan loop, which ends the mission

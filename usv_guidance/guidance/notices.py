@@ -13,12 +13,13 @@ from typing import Any
 import numpy as np
 
 from ..mavlink.codec import mavlink
-from .backends.base import VehicleBackend, bearing_deg
+from ..planner.geometry import bearing_deg
+from .ais_avoidance import announce
+from .backends.base import VehicleBackend
 from .events import json_safe
 from .records import Recorder
 from .report import RunReport
 from .service_config import ServiceConfig
-from .traffic import announce
 from .vehicle import VehicleState
 
 __all__ = ["Notices"]

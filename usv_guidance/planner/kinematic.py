@@ -20,9 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from .apf import EscapeEvent, Planner, PlannerConfig, make_planner
+from .escape import EscapeEvent
+from .factory import make_planner
+from .interface import Planner
 from .metrics import collisions, path_length, smoothness
 from .obstacles import Obstacles
+from .settings import PlannerConfig
 
 __all__ = ["RunResult", "run", "run_planner"]
 

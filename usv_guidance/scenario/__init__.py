@@ -39,10 +39,10 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..geo import DEFAULT_ORIGIN, GeoOrigin, latlon_to_ned
-from ..planner.apf import PlannerConfig
 from ..planner.geometry import self_intersects, signed_area2
 from ..planner.obstacles import Obstacles
-from ..planner.traffic import Vessel
+from ..planner.settings import PlannerConfig
+from ..planner.traffic.tracks import Vessel
 from ..schema import Convert, from_mapping, load_yaml, replace_nested, show, to_float
 from .charts import ChartLayers, chart_land, chart_layers
 from .enc import DepthRules

@@ -20,8 +20,7 @@ import numpy as np
 from .config import DisturbanceConfig, PlantConfig
 
 __all__ = ["BoatState", "Plant", "Disturbances", "tide_velocity", "drift_ground_speed",
-           "wrap_pi", "wrap_2pi", "G",
-           "DT_US"]
+           "wrap_2pi", "G", "DT_US"]
 
 G = 9.80665
 DT_US = 20_000  # one 50 Hz tick of the autopilot and the plant
@@ -52,11 +51,6 @@ def drift_ground_speed(drift_n: float, drift_e: float, psi: float) -> float:
     water, so the mock subtracts this from the desired speed while its speed loop runs.
     """
     return drift_n * math.cos(psi) + drift_e * math.sin(psi)
-
-
-def wrap_pi(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % _TWO_PI - math.pi
 
 
 def wrap_2pi(a: float) -> float:
