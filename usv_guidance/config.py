@@ -1,7 +1,8 @@
 """The whole config file: one frozen dataclass per section, loaded and validated up front.
 
 Each section of ``configs/default.yaml`` is a frozen dataclass owned by the module that uses it
-(``PlannerConfig`` in planner, ``ServiceConfig`` in service, ``SimConfig`` in sim); its ranges
+(``PlannerConfig`` in planner, ``ServiceConfig`` in service, ``SimConfig`` in sim, the boat's
+draft against ENC depths ``DepthRules`` in scenario.enc); its ranges
 live in field metadata. Validation is :mod:`usv_guidance.schema`'s: unknown keys and sections are
 rejected, and every failure is a :class:`ConfigError` naming the file and the dotted key, e.g.
 ``configs/demo.yaml: planner.pso.particles: expected an integer >= 4, got 0``.
@@ -16,6 +17,7 @@ from .errors import ConfigError
 from .guidance.service import ServiceConfig
 from .planner.settings import PlannerConfig
 from .planner.traffic.colregs import ColregsConfig
+from .scenario.enc import DepthRules
 from .schema import from_mapping, load_yaml
 from .sim.config import SimConfig
 
@@ -37,6 +39,7 @@ _SECTIONS: dict[str, type] = {
     "service": ServiceConfig,
     "sim": SimConfig,
     "colregs": ColregsConfig,
+    "boat": DepthRules,
 }
 
 
@@ -49,6 +52,7 @@ class Config:
     sim: SimConfig
     source: str = "<defaults>"
     colregs: ColregsConfig = dataclasses.field(default_factory=ColregsConfig)
+    boat: DepthRules = dataclasses.field(default_factory=DepthRules)
 
 
 def load_config(path: str | Path | None = None) -> Config:

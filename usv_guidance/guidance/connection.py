@@ -36,6 +36,7 @@ from ..planner.interface import Planner, PlannerStep
 from ..planner.obstacles import Obstacles
 from ..planner.settings import PlannerConfig
 from ..planner.traffic.colregs import ColregsConfig
+from ..scenario.enc import DepthRules
 from ..scenario.mission import fence_from_items
 from . import supervisor as sv
 from .ais_avoidance import Traffic
@@ -67,8 +68,10 @@ class Connection:
                  backend: VehicleBackend, *,
                  planner_name: str, seed: int = 0, events: EventLog | None = None,
                  on_record: Callable[[dict[str, Any]], None] | None = None,
-                 colregs: ColregsConfig | None = None) -> None:
+                 colregs: ColregsConfig | None = None,
+                 depth: DepthRules | None = None) -> None:
         self.config = config
+        self.depth = depth  # the boat's draft against ENC charts' depths (None: the defaults)
         self.planner_config = planner_config
         self.backend = backend
         self.clock: Clock = backend.clock

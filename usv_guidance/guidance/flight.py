@@ -24,6 +24,7 @@ from ..planner.fence import Fence
 from ..planner.interface import Planner, PlannerStep
 from ..planner.obstacles import Obstacles
 from ..planner.settings import PlannerConfig
+from ..scenario.enc import DepthRules
 from . import supervisor as sv
 from .backends.base import Setpoint, VehicleBackend
 from .report import RunReport
@@ -50,6 +51,7 @@ class FlightContext(Protocol):
     report: RunReport  # a flight sets legs, legs_reached, assist; never the outcome
     supervisor: sv.Supervisor  # read its phase; feed it with feed()
     planner_name: str  # the planner new_planner() makes
+    depth: DepthRules | None  # the boat's draft against ENC charts (the config's boat section)
 
     @property
     def state(self) -> VehicleState: ...

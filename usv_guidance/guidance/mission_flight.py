@@ -96,7 +96,7 @@ async def _prepare(ctx: FlightContext, mission: Mission) -> Mission:
         boat = ctx.state.position_ned
         around = mission.goals if boat is None else np.vstack([boat, mission.goals])
         land = await asyncio.to_thread(chart_land, cfg.charts, await ctx.origin(), around,
-                                       cfg.chart_margin_m)
+                                       cfg.chart_margin_m, ctx.depth)
         obstacles = obstacles.merged(Obstacles(polygons=tuple(land)))
     ctx.set_map(obstacles, fence)
     return mission

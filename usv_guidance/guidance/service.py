@@ -48,6 +48,7 @@ from ..planner.interface import Planner, PlannerStep
 from ..planner.obstacles import Obstacles
 from ..planner.settings import PlannerConfig
 from ..planner.traffic.colregs import ColregsConfig
+from ..scenario.enc import DepthRules
 from ..scenario.mission import Mission
 from . import supervisor as sv
 from .ais_avoidance import Traffic
@@ -84,10 +85,11 @@ class GuidanceService:
         arm: bool = False,
         on_record: Callable[[dict[str, Any]], None] | None = None,
         colregs: ColregsConfig | None = None,
+        depth: DepthRules | None = None,
     ) -> None:
         self.connection = Connection(
             config, planner_config, backend, planner_name=planner_name or config.planner,
-            seed=seed, events=events, on_record=on_record, colregs=colregs)
+            seed=seed, events=events, on_record=on_record, colregs=colregs, depth=depth)
         self.mission = mission
         self.one_shot = one_shot
         self.set_guided = set_guided

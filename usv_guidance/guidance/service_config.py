@@ -41,7 +41,7 @@ class ServiceConfig:
     geofence_radius_m: float = _f(0.0, 0.0, 100000.0, help="0 = off; around the EKF origin")
     geofence_polygon_ned: tuple[tuple[float, float], ...] = ()
     use_autopilot_fence: bool = True
-    charts: tuple[str, ...] = ()  # land charts (GeoJSON/.shp), placed about the EKF origin
+    charts: tuple[str, ...] = ()  # charts (GeoJSON/.shp/.gpkg/ENC), about the EKF origin
     chart_margin_m: float = _f(3000.0, 0.0, 100000.0, help="clip charts to boat+goals grown by")
     stale_timeout_s: float = _f(2.0, 0.1, 60.0, exclusive=True)
     connect_timeout_s: float = _f(30.0, 0.1, 3600.0, exclusive=True)
