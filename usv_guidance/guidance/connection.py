@@ -547,10 +547,14 @@ class Connection:
                       ) -> Setpoint | None:
         """The setpoint for a planner step, turned at most by the planner's ``max_turn_deg``
         (``planner_config`` default: the service's)."""
-        pcfg = self.planner_config if planner_config is None else planner_config
+        pcfg = self.planner_config_or_own(planner_config)
         return make_setpoint(self.config, pos, step, goal, heading_deg,
                              obstacles=self._obstacles, fence=self._geofence,
                              max_turn_deg=float(pcfg.max_turn_deg))
+
+    def planner_config_or_own(self, planner_config: PlannerConfig | None) -> PlannerConfig:
+        """A flight's planner config, else the connection's own: resolved here only."""
+        return self.planner_config if planner_config is None else planner_config
 
     def set_target(self, sp: Setpoint | None) -> None:
         """Make ``sp`` the streamed setpoint and send it at once (None keeps the old one)."""

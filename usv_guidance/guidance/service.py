@@ -175,7 +175,7 @@ class GuidanceService:
             raise RuntimeError("GuidanceService.fly: connect first (async with the service)")
         return await self.connection.fly(fly_mission(
             self.connection, mission, arm=arm, set_guided=set_guided,
-            planner_config=self._planner_config(planner_config)))
+            planner_config=self.connection.planner_config_or_own(planner_config)))
 
     async def assist(self, *, obstacles: Obstacles | Sequence[Mission] | None = None,
                      arm: bool = False, auto: bool = False,
@@ -190,10 +190,7 @@ class GuidanceService:
         return await self.connection.fly(assist_mission(
             self.connection, rules=AssistRules.from_config(self.config),
             obstacles=obstacles if obstacles is not None else Obstacles(), arm=arm, auto=auto,
-            planner_config=self._planner_config(planner_config)))
-
-    def _planner_config(self, planner_config: PlannerConfig | None) -> PlannerConfig:
-        return self.connection.planner_config if planner_config is None else planner_config
+            planner_config=self.connection.planner_config_or_own(planner_config)))
 
     async def run(self, *, assist: bool = False,
                   obstacles: Obstacles | Sequence[Mission] | None = None) -> RunReport:
