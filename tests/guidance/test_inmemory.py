@@ -273,3 +273,31 @@ def test_one_connection_flies_missions_one_after_another_with_typed_events(scena
     assert events[-1].type == "stop" and events[0].t <= events[-1].t
     with pytest.raises(TypeError):
         events[0].fields["type"] = "x"  # read-only
+
+
+# ---------------------------------------------------------------------- heartbeat state
+def test_the_companion_heartbeat_says_standby_active_or_critical(scenario) -> None:
+    """A ground station sees from the companion's HEARTBEAT whether it steers: STANDBY
+    before and after the mission, ACTIVE while it flies, CRITICAL while telemetry is stale."""
+    t: dict[str, float] = {}
+
+    def outage(lk: InMemoryLink, svc: GuidanceService) -> None:
+        if "start" not in t and lk.autopilot.mode_name == "GUIDED" and lk.t_s > 20:
+            t["start"] = lk.t_s
+            for msg_id in (LOCAL_POSITION_NED, GLOBAL_POSITION_INT):
+                lk.gcs_command(SET_INTERVAL, msg_id, -1, on_service_link=True)
+        elif "start" in t and "end" not in t and lk.t_s > t["start"] + 6:
+            t["end"] = lk.t_s
+            for msg_id in (LOCAL_POSITION_NED, GLOBAL_POSITION_INT):
+                lk.gcs_command(SET_INTERVAL, msg_id, 100_000, on_service_link=True)
+
+    f = fly(scenario, hooks=(outage,), stale_timeout_s=2.0)
+    beats = [(at, m.system_status) for at, m in f.link.received if m.get_type() == "HEARTBEAT"]
+    start = f.of_type("mission_start")[0]["time_boot_s"]
+    done = f.of_type("mission_complete")[0]["time_boot_s"]
+    stale = f.of_type("telemetry_stale")[0]["time_boot_s"]
+    fresh = f.of_type("telemetry_fresh")[0]["time_boot_s"]
+    assert {s for at, s in beats if at < start - 1.0} == {3}  # MAV_STATE_STANDBY
+    assert {s for at, s in beats if stale + 1.0 < at < fresh - 1.0} == {5}  # CRITICAL
+    assert {s for at, s in beats if fresh + 1.0 < at < done - 1.0} == {4}  # ACTIVE
+    assert {s for at, s in beats if at > done + 0.5} <= {3}  # none ACTIVE once it is done

@@ -310,7 +310,7 @@ class Connection:
     async def _heartbeat_loop(self) -> None:
         period = 1.0 / self.config.heartbeat_rate_hz
         while True:
-            self.backend.send_heartbeat()
+            self.backend.send_heartbeat(sv.heartbeat_state(self.supervisor.phase))
             await self.clock.sleep(period)
 
     async def _setpoint_loop(self) -> None:

@@ -122,6 +122,22 @@ class SupervisorState:
         return self.phase in FLYING_PHASES
 
 
+# MAV_STATE of the companion's HEARTBEAT (repeated here to stay import-free)
+STANDBY, ACTIVE, CRITICAL = 3, 4, 5
+
+
+def heartbeat_state(phase: Phase) -> int:
+    """What the companion's HEARTBEAT says of it, so a ground station sees whether it steers:
+    STANDBY when it is not flying a mission or has yielded to a pilot, ACTIVE while it steers
+    (or watches an AUTO mission to assist it), CRITICAL while it flies blind on stale
+    telemetry (holding, or about to)."""
+    if phase in (Phase.STALE, Phase.STALE_HELD):
+        return CRITICAL
+    if phase in (Phase.FLYING, Phase.WATCHING):
+        return ACTIVE
+    return STANDBY
+
+
 def is_ready(guided: bool, armed: bool) -> bool:
     """A mission starts only once the operator has the boat GUIDED and armed."""
     return guided and armed

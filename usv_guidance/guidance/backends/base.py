@@ -170,7 +170,9 @@ class VehicleBackend(ABC):
         return "unsupported"
 
     @abstractmethod
-    def send_heartbeat(self) -> None: ...
+    def send_heartbeat(self, system_status: int) -> None:
+        """The companion's HEARTBEAT, ``system_status`` a MAV_STATE (supervisor's
+        heartbeat_state)."""
 
     @abstractmethod
     def send_setpoint(self, sp: Setpoint) -> None: ...

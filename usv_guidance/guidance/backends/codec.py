@@ -170,10 +170,10 @@ class CodecBackend(VehicleBackend):
     def _boot_ms(self) -> int:
         return int(self.state.time_boot_s * 1000) & 0xFFFFFFFF
 
-    def send_heartbeat(self) -> None:
+    def send_heartbeat(self, system_status: int) -> None:
         self.send(self._mav.heartbeat_encode(
             mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-            mavlink.MAV_STATE_ACTIVE))
+            system_status))
 
     def send_setpoint(self, sp: Setpoint) -> None:
         ts, tc = self.target

@@ -171,8 +171,8 @@ class MavsdkBackend(VehicleBackend):
         self._sender.send_message(MavlinkMessage(name, self.source[0], self.source[1], ts, tc,
                                                  json.dumps(fields)))
 
-    def send_heartbeat(self) -> None:
-        pass  # MAVSDK sends ours (configured with always_send_heartbeats)
+    def send_heartbeat(self, system_status: int) -> None:
+        pass  # MAVSDK sends ours (always_send_heartbeats), with its own fixed system_status
 
     def send_setpoint(self, sp: Setpoint) -> None:
         ts, tc = self.target
