@@ -22,7 +22,7 @@ from ..errors import ConfigError, UsvGuidanceError
 __all__ = ["main", "build_parser"]
 
 # Order is the order in --help.
-_COMMANDS = ("plan", "sim", "replay", "run", "mission", "plot", "bench")
+_COMMANDS = ("plan", "sim", "replay", "run", "mission", "plot", "bench", "install-service")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in _COMMANDS:
-        importlib.import_module(f".{name}", __package__).register(sub)
+        importlib.import_module(f".{name.replace('-', '_')}", __package__).register(sub)
     return parser
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import os
 import signal
 import sys
 from collections.abc import Callable, Iterator
@@ -27,7 +28,8 @@ __all__ = ["add_common_arguments", "prepare", "fly", "print_record", "stop_on_si
 
 
 def add_common_arguments(p: argparse.ArgumentParser, *, connect: bool = True) -> None:
-    p.add_argument("--config", type=Path, default=None, help="config file (default: packaged)")
+    p.add_argument("--config", type=Path, default=_env_path("USV_GUIDANCE_CONFIG"),
+                   help="config file (default: $USV_GUIDANCE_CONFIG if set, else packaged)")
     if connect:
         p.add_argument("--connect", required=True, metavar="URL",
                        help="autopilot link: udpin:0.0.0.0:14551, tcp:127.0.0.1:5760, "
@@ -39,8 +41,16 @@ def add_common_arguments(p: argparse.ArgumentParser, *, connect: bool = True) ->
     p.add_argument("--planner", choices=PLANNERS, default=None,
                    help="planner (default: the config's service.planner)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the planner (default 0)")
-    p.add_argument("--log-dir", type=Path, default=Path("logs"), metavar="DIR",
-                   help="where the per-run .tlog and .events.jsonl go (default ./logs)")
+    p.add_argument("--log-dir", type=Path,
+                   default=_env_path("USV_GUIDANCE_LOG_DIR") or Path("logs"), metavar="DIR",
+                   help="where the per-run .tlog and .events.jsonl go (default "
+                   "$USV_GUIDANCE_LOG_DIR if set, else ./logs)")
+
+
+def _env_path(name: str) -> Path | None:
+    """A default from the environment (the systemd unit of ``install-service`` sets these)."""
+    value = os.environ.get(name, "").strip()
+    return Path(value).expanduser() if value else None
 
 
 def prepare(args: argparse.Namespace, *, mission_path: Path | None, name: str,
