@@ -102,3 +102,14 @@ def test_backend_names_stay_and_help_says_what_pymavlink_is(capsys) -> None:
         main(["run", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "this package's own codec over pymavlink's dialect and parser" in text
+
+
+def test_verbose_is_taken_anywhere_on_the_command_line(tmp_path) -> None:
+    from usv_guidance.cli import _verbosity, main
+
+    assert _verbosity(["run", "--connect", "x", "-v"]) == (["run", "--connect", "x"], 1)
+    assert _verbosity(["-v", "plan", "s.yaml", "-vv", "--verbose"]) == (["plan", "s.yaml"], 4)
+    assert _verbosity(["plan", "--", "-v"]) == (["plan", "--", "-v"], 0)  # after --: an operand
+    scenario = Path(__file__).resolve().parents[2] / "configs" / "scenarios" / "collinear.yaml"
+    # after the command it was an argparse error (exit 2: unrecognized arguments)
+    assert main(["plan", str(scenario), "-v", "--json", str(tmp_path / "out.json")]) == 0

@@ -41,10 +41,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _verbosity(argv: Sequence[str]) -> tuple[list[str], int]:
+    """``-v`` / ``-vv`` / ``--verbose`` anywhere on the command line (before a ``--``), taken
+    out and counted, so ``usv-guidance run --connect X -v`` works as ``-v run ...`` does."""
+    rest: list[str] = []
+    count = 0
+    tail = False
+    for a in argv:
+        if not tail and a == "--verbose":
+            count += 1
+        elif not tail and len(a) > 1 and a[0] == "-" and set(a[1:]) == {"v"}:
+            count += len(a) - 1
+        else:
+            tail = tail or a == "--"
+            rest.append(a)
+    return rest, count
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    level = logging.WARNING - 10 * min(args.verbose, 2)
+    rest, verbose = _verbosity(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(rest)
+    level = logging.WARNING - 10 * min(args.verbose + verbose, 2)
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         return int(args.func(args))

@@ -13,7 +13,6 @@ import asyncio
 import contextlib
 import os
 import signal
-import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -23,6 +22,7 @@ from ..guidance.events import RunPaths
 from ..guidance.service import GuidanceService, RunReport
 from ..planner.factory import PLANNERS
 from ._flags import flags
+from .console import describe
 
 __all__ = ["add_common_arguments", "prepare", "fly", "print_record", "stop_on_signals"]
 
@@ -120,22 +120,7 @@ def stop_on_signals(svc: GuidanceService) -> Iterator[None]:
 
 
 def print_record(rec: dict[str, Any]) -> None:
-    """One line on stdout per escape and per safety-relevant record."""
-    kind = rec.get("type")
-    if kind == "escape":
-        pos = rec.get("position_ned") or [float("nan")] * 2
-        if rec.get("kind") == "trap_detected":
-            vt = rec.get("virtual_target")
-            vt_text = "none" if vt is None else f"({vt[0]:.1f}, {vt[1]:.1f})"
-            print(f"escape: trap at ({pos[0]:.1f}, {pos[1]:.1f}) t={rec['time_boot_s']:.1f} s, "
-                  f"enclosure {rec.get('enclosure', 0):.2f}, virtual target {vt_text}")
-        else:
-            print(f"escape ended: {rec.get('outcome')} at ({pos[0]:.1f}, {pos[1]:.1f})")
-    elif kind in ("mode_change", "telemetry_stale", "telemetry_fresh", "leg_reached",
-                  "mission_start", "mission_complete", "exit_action", "autopilot_reboot",
-                  "hold_failed", "fence_downloaded", "mission_downloaded", "assist_start",
-                  "assist_takeover", "assist_handback", "assist_skip", "assist_ended"):
-        detail = {k: v for k, v in rec.items()
-                  if k not in ("type", "wall_time", "t", "lat", "lon", "position_ned", "goals")}
-        print(f"{kind}: {detail}")
-    sys.stdout.flush()
+    """One readable line on stdout per event worth a person's eye (:mod:`.console`)."""
+    line = describe(rec)
+    if line is not None:
+        print(line, flush=True)
