@@ -142,7 +142,7 @@ def test_real_sitl_avoids_the_autopilots_own_ais_vessels(tmp_path: Path, sitl_di
     estimate, times, ais, first = tlog_tracks(tlog)
     own = np.array([[r.n_m, r.e_m] for r in truth.recorder.track]).reshape(-1, 2)
     own_t = np.array([r.t_s for r in truth.recorder.track])
-    # seen to the end (the estimate's last fix may come later, the boat drifting in HOLD)
+    # seen to the end (the estimate's last fix may come later, the boat loitering after)
     assert len(own) > 100 and np.hypot(*(own[-1] - estimate[-1])) < 10.0
     assert on_goal or np.hypot(*(own[-1] - goal)) < 10.0  # it got there
     assert target in ais  # the service heard it (SIM_AIS also replaces vessels now and then)

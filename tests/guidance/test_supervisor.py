@@ -51,7 +51,7 @@ def ends(actions) -> list[EndMission]:
 
 
 def test_the_constants_are_rovers_modes() -> None:
-    assert (sv.HOLD, sv.LOITER, sv.GUIDED) == (HOLD, LOITER, GUIDED)
+    assert (sv.HOLD, sv.LOITER, sv.RTL, sv.GUIDED) == (HOLD, LOITER, RoverMode.RTL, GUIDED)
 
 
 def test_readiness_is_guided_and_armed() -> None:
@@ -250,17 +250,29 @@ def test_a_mission_start_turns_the_stream_on() -> None:
     assert transition(RULES, at(Phase.FLYING), MissionStarted()) == (at(Phase.FLYING), [])
 
 
-@pytest.mark.parametrize(("end_action", "mode"), [("hold", HOLD), ("loiter", LOITER)])
-def test_mission_complete_applies_the_end_action(end_action, mode) -> None:
+@pytest.mark.parametrize(("end_action", "commanded"), [
+    ("loiter", [CommandMode(LOITER, "end_action")]),
+    ("hold", [CommandMode(HOLD, "end_action")]),
+    ("rtl", [CommandMode(RoverMode.RTL, "end_action")]),
+    ("none", []),  # nothing: the boat stays in GUIDED
+])
+def test_mission_complete_applies_the_end_action(end_action, commanded) -> None:
     s, acts = transition(Rules(end_action=end_action), at(Phase.FLYING),
                          MissionCompleted(2, 40.0))
     assert s.phase is Phase.IDLE
-    assert acts == [Stream(False), CommandMode(mode, "end_action"),
+    assert acts == [Stream(False), *commanded,
                     Record("mission_complete", {"legs": 2, "duration_s": 40.0}),
                     Say("usv-guidance: mission complete"),
                     EndMission("reached", "every leg reached")]
-    _, acts = transition(RULES, s, ModeResult(mode, "end_action", "DENIED", detail="no"))
-    assert records(acts) == [("end_action_failed", {"reason": "no"})]
+    for c in commanded:
+        _, acts = transition(RULES, s, ModeResult(c.mode, "end_action", "DENIED", detail="no"))
+        assert records(acts) == [("end_action_failed", {"reason": "no"})]
+
+
+def test_a_boat_keeps_station_at_the_end_by_default() -> None:
+    assert Rules().end_action == "loiter"
+    _, acts = transition(RULES, at(Phase.FLYING), MissionCompleted(1, 10.0))
+    assert CommandMode(LOITER, "end_action") in acts
 
 
 def test_a_goal_reached_after_a_contact_is_a_failed_mission_and_said_so() -> None:
@@ -269,7 +281,7 @@ def test_a_goal_reached_after_a_contact_is_a_failed_mission_and_said_so() -> Non
     assert s.phase is Phase.IDLE
     assert acts[-1] == EndMission("failed", "every leg reached, but the hull touched an obstacle")
     assert Say("usv-guidance: goal reached, but the hull touched an obstacle", 4) in acts
-    assert CommandMode(HOLD, "end_action") in acts  # the boat still stops at the goal
+    assert CommandMode(LOITER, "end_action") in acts  # the boat still keeps station there
 
 
 def test_a_stop_while_flying_guided_holds() -> None:

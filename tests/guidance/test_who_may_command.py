@@ -55,7 +55,7 @@ def _inject(packets: list[bytes], sent: list[int]) -> callable:  # type: ignore[
 def _assert_unmoved_by_forgeries(f: Flight) -> None:
     assert f.report.outcome == "reached", (f.report.reason, f.types())
     assert f.collisions == []
-    # the only mode changes are the service's own: GUIDED to start, HOLD at the end
+    # the only mode changes are the service's own: GUIDED to start, LOITER at the end
     changes = [(r["to"], r["by"]) for r in f.of_type("mode_change")]
     assert [c for c in changes if c[1] == "pilot" and c[0] != "MANUAL"] == [], changes
     assert ("RTL", "service") not in changes and ("MANUAL", "service") not in changes

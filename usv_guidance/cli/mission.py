@@ -3,9 +3,9 @@
 
 ``--set-guided`` switches the autopilot to GUIDED and ``--arm`` arms it; without them the
 operator does both (the command waits, bounded by ``service.ready_timeout_s`` when set). Exit 0
-with a summary once every leg is reached (the boat is left in HOLD or LOITER, as configured), 1
-on failure (a pilot took over, the link or a command failed, stopped by a signal), 2 on bad
-input.
+with a summary once every leg is reached (the boat is left in its ``end_action``: LOITER by
+default), 1 on failure (a pilot took over, the link or a command failed, stopped by a signal), 2
+on bad input.
 """
 
 from __future__ import annotations

@@ -153,7 +153,12 @@ service:
   resume_on_guided: false     # after a pilot's mode change, never take the boat back
   resume_after_stale_hold: true  # our own stale HOLD may be undone once telemetry is fresh
   start_on_guided: true       # run without --mission: fly the autopilot's mission on GUIDED
-  end_action: hold            # at the last goal: hold (motors stop) or loiter (station keep)
+  end_action: loiter          # at the last goal, in a current: loiter (LOITER: drives back
+                              # whenever it drifts past LOIT_RADIUS, station keeping), hold
+                              # (HOLD: a boat's motor stops, it drifts with the current), rtl
+                              # (RTL: back to home, then loiters there), or none (command
+                              # nothing: stays in GUIDED, where a Rover boat loiters once its
+                              # last target is reached or times out, GUID_TIMEOUT)
   exit_action: hold           # on SIGINT/SIGTERM while flying: hold, or none
   shutdown_timeout_s: 5.0     # bound on the whole shutdown sequence
   # --- what is said and kept

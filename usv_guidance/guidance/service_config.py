@@ -58,7 +58,7 @@ class ServiceConfig:
     resume_on_guided: bool = False
     resume_after_stale_hold: bool = True
     start_on_guided: bool = True
-    end_action: Literal["hold", "loiter"] = "hold"
+    end_action: Literal["loiter", "hold", "rtl", "none"] = "loiter"
     exit_action: Literal["hold", "none"] = "hold"
     shutdown_timeout_s: float = _f(5.0, 0.1, 120.0, exclusive=True)
     statustext: bool = True

@@ -75,7 +75,7 @@ __all__ = [
 OutcomeName = Literal["reached", "aborted", "stopped", "failed"]
 
 # Rover custom modes the rules command (vehicle.RoverMode; repeated here to stay import-free).
-HOLD, LOITER, AUTO, GUIDED = 4, 5, 10, 15
+HOLD, LOITER, AUTO, RTL, GUIDED = 4, 5, 10, 11, 15
 _WARNING = 4  # MAV_SEVERITY_WARNING
 
 Why = Literal["stale_hold", "stale_resume", "end_action", "exit_action", "set_guided", "assist"]
@@ -101,7 +101,7 @@ class Rules:
     stale_timeout_s: float = 2.0
     resume_on_guided: bool = False
     resume_after_stale_hold: bool = True
-    end_action: Literal["hold", "loiter"] = "hold"
+    end_action: Literal["loiter", "hold", "rtl", "none"] = "loiter"
     exit_action: Literal["hold", "none"] = "hold"
 
     @classmethod
@@ -394,9 +394,13 @@ def _start(rules: Rules, s: SupervisorState, inp: MissionStarted) -> Result:
     return Phase.FLYING, []
 
 
+_END_MODES = {"loiter": LOITER, "hold": HOLD, "rtl": RTL}
+
+
 def _complete(rules: Rules, s: SupervisorState, inp: MissionCompleted) -> Result:
-    end = LOITER if rules.end_action == "loiter" else HOLD
-    done = [CommandMode(end, "end_action"),
+    # "none" commands nothing: the boat stays in GUIDED (a Rover boat loiters at its last target)
+    end = _END_MODES.get(rules.end_action)
+    done = [*([CommandMode(end, "end_action")] if end is not None else []),
             _record("mission_complete", legs=inp.legs, duration_s=inp.duration_s)]
     if inp.unsafe:
         return Phase.IDLE, [*done, Say(f"usv-guidance: goal reached, but {inp.unsafe}",
