@@ -157,8 +157,8 @@ service:
                               # whenever it drifts past LOIT_RADIUS, station keeping), hold
                               # (HOLD: a boat's motor stops, it drifts with the current), rtl
                               # (RTL: back to home, then loiters there), or none (command
-                              # nothing: stays in GUIDED, where a Rover boat loiters once its
-                              # last target is reached or times out, GUID_TIMEOUT)
+                              # nothing: stays in GUIDED, where a Rover boat loiters at its
+                              # last position target; velocity targets stop at GUID_TIMEOUT)
   exit_action: hold           # on SIGINT/SIGTERM while flying: hold, or none
   shutdown_timeout_s: 5.0     # bound on the whole shutdown sequence
   # --- what is said and kept
