@@ -13,7 +13,6 @@ beside an obstacle mid-escape and judges the next 60 sim seconds on SIMSTATE.
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import subprocess
@@ -25,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from usv_guidance.geo import latlon_to_ned
+from usv_guidance.api.simstate import SimstateTruth
 from usv_guidance.scenario import load_scenario
 
 from .conftest import SCENARIOS
@@ -33,18 +32,16 @@ from .real_sitl_flights import HULL_RADIUS_M, SPEEDUP, scenario_home
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]
 
-GUIDED = 15
 LOOKAHEAD_M = 8.0  # service.lookahead_m in the packaged config
 
 
 class Recorder:
-    """SIMSTATE (the simulator's truth) and the autopilot's mode, from SITL's SERIAL1."""
+    """SITL's SERIAL1 read in a thread into the replay's own :class:`SimstateTruth` (SIMSTATE
+    in the scenario frame, the autopilot's mode and arming, the swept-hull contact check)."""
 
-    def __init__(self, url: str, mavutil) -> None:
+    def __init__(self, url: str, mavutil, truth: SimstateTruth) -> None:
         self.c = mavutil.mavlink_connection(url, source_system=254, source_component=190)
-        self.rows: list[tuple[float, float, float]] = []  # (sim s, lat, lon)
-        self.modes: list[tuple[float, int, bool]] = []  # (sim s, custom_mode, armed)
-        self.sim_s = 0.0
+        self.truth = truth
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
         self._thread.start()
@@ -52,19 +49,12 @@ class Recorder:
     def _loop(self) -> None:
         asked = 0.0
         while not self._stop.is_set():
-            if time.monotonic() - asked > 2.0:  # until SIMSTATE flows (SITL may still boot)
+            if not self.truth.track and time.monotonic() - asked > 2.0:  # SITL may still boot
                 self.c.mav.command_long_send(1, 1, 511, 0, 164, 1e5, 0, 0, 0, 0, 0)
-                asked = time.monotonic() if not self.rows else math.inf
+                asked = time.monotonic()
             m = self.c.recv_match(blocking=True, timeout=0.2)
-            if m is None:
-                continue
-            if hasattr(m, "time_boot_ms"):
-                self.sim_s = max(self.sim_s, m.time_boot_ms / 1000.0)
-            kind = m.get_type()
-            if kind == "SIMSTATE":
-                self.rows.append((self.sim_s, m.lat / 1e7, m.lng / 1e7))
-            elif kind == "HEARTBEAT" and m.get_srcComponent() == 1:
-                self.modes.append((self.sim_s, m.custom_mode, bool(m.base_mode & 0x80)))
+            if m is not None:
+                self.truth.feed(m)
 
     def close(self) -> None:
         self._stop.set()
@@ -77,7 +67,8 @@ def test_a_service_killed_beside_an_obstacle_leaves_the_boat_stopped_clear_in_gu
     path = SCENARIOS / "collinear.yaml"
     sc = load_scenario(path)
     sitl = real_sitl(speedup=SPEEDUP, home=scenario_home(sc))
-    rec = Recorder(sitl.serial_url(1), mavutil)
+    truth = SimstateTruth(sc, HULL_RADIUS_M)
+    rec = Recorder(sitl.serial_url(1), mavutil, truth)
     logs = tmp_path / "logs"
     proc = subprocess.Popen(
         [sys.executable, "-m", "usv_guidance.cli", "mission", "start", str(path),
@@ -97,32 +88,29 @@ def test_a_service_killed_beside_an_obstacle_leaves_the_boat_stopped_clear_in_gu
         assert trap is not None, "the mission never reached its trap"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
-        killed_at = rec.sim_s
+        killed_at = truth.t_s
         end = time.monotonic() + 60
-        while rec.sim_s < killed_at + 60.0 and time.monotonic() < end:
+        while truth.t_s < killed_at + 60.0 and time.monotonic() < end:
             time.sleep(0.2)
-        assert rec.sim_s >= killed_at + 60.0, "SITL's clock stopped"
+        assert truth.t_s >= killed_at + 60.0, "SITL's clock stopped"
     finally:
         if proc.poll() is None:
             proc.kill()
         rec.close()
-    o = sc.origin
-    a = np.asarray(rec.rows, float)
-    n, e = latlon_to_ned(a[:, 1], a[:, 2], o.lat, o.lon)
-    t, ne = a[:, 0], np.column_stack([n, e])
-    after = t >= killed_at
-    at_kill = ne[np.flatnonzero(after)[0]]
+    after = [r for r in truth.track if r.t_s >= killed_at]
+    ne = np.array([[r.n_m, r.e_m] for r in after])
+    t = np.array([r.t_s for r in after])
+    at_kill = ne[0]
     # it stops within the carrot's reach (plus Rover's stopping distance at 2 m/s) ...
-    travel = np.hypot(*(ne[after] - at_kill).T)
+    travel = np.hypot(*(ne - at_kill).T)
     assert travel.max() < LOOKAHEAD_M + 6.0, travel.max()
-    last = (t >= killed_at + 50.0)
-    drift = np.hypot(*(ne[last][-1] - ne[last][0]))
+    last = ne[t >= killed_at + 50.0]
+    drift = np.hypot(*(last[-1] - last[0]))
     assert drift < 1.5, f"still moving {drift:.1f} m in the last 10 s"
     # ... clear of every obstacle, and the autopilot keeps GUIDED, armed (nothing to undo)
-    clearance = sc.obstacles.segment_clearance(ne[after][:-1], ne[after][1:])
-    assert clearance.min() > HULL_RADIUS_M, clearance.min()
-    modes = [(m, armed) for s, m, armed in rec.modes if s >= killed_at]
-    assert modes and all(m == GUIDED and armed for m, armed in modes), set(modes)
+    clearance = min(r.clearance_m for r in after)
+    assert not truth.collisions and clearance > 0.0, clearance
+    assert {(r.mode, r.armed) for r in after} == {("GUIDED", True)}
     print(f"killed at {killed_at:.1f} s sim, {np.hypot(*(at_kill - trap['position'])):.1f} m "
           f"from the trap; travelled {travel.max():.1f} m, least clearance "
-          f"{clearance.min():.1f} m, last 10 s drift {drift:.2f} m")
+          f"{clearance:.1f} m, last 10 s drift {drift:.2f} m")

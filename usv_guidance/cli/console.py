@@ -12,6 +12,10 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
+from ..planner.geometry import bearing_deg
+
 __all__ = ["describe"]
 
 
@@ -30,8 +34,8 @@ def _t(rec: dict[str, Any]) -> str:
 def _bearing(frm: Any, to: Any) -> str:
     if not frm or not to:
         return ""
-    dn, de = to[0] - frm[0], to[1] - frm[1]
-    return f"{math.hypot(dn, de):.0f} m @ {math.degrees(math.atan2(de, dn)) % 360:03.0f}"
+    d = np.subtract(to[:2], frm[:2])
+    return f"{math.hypot(*d):.0f} m @ {float(bearing_deg(d)):03.0f}"
 
 
 def _escape(r: dict[str, Any]) -> str:

@@ -111,10 +111,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def main(args: argparse.Namespace) -> int:
-    try:
-        parse_endpoint(args.connect)
-    except ConfigError as exc:
-        raise ConfigError("<cli>", "--connect", exc.reason) from None
+    parse_endpoint(args.connect, source="<cli>", key="--connect")
     if args.keep_days < 1:
         raise ConfigError("<cli>", "--keep-days", f"{args.keep_days}: expected >= 1")
     paths = default_paths(args.user)

@@ -21,6 +21,7 @@ from ..planner.obstacles import Obstacles
 __all__ = ["ClearanceWatch", "Change"]
 
 Zone = Literal["clear", "under_margin", "contact"]
+_RANK: dict[str, int] = {"clear": 0, "under_margin": 1, "contact": 2}  # worse is higher
 
 
 @dataclass(frozen=True)
@@ -57,8 +58,7 @@ class ClearanceWatch:
         zone = self._zone(c)
         if zone == self.zone:
             return None
-        rank = {"clear": 0, "under_margin": 1, "contact": 2}
-        if rank[zone] > rank[self.zone]:
+        if _RANK[zone] > _RANK[self.zone]:
             self.contacts += zone == "contact"
             self.passes_under_margin += self.zone == "clear"
         self.zone = zone

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import CommandRejected, ConfigError
+from ..mavlink.codec import mavlink
 from ..planner.fence import Fence
 from ..planner.interface import Planner
 from ..planner.obstacles import Obstacles
@@ -35,8 +36,6 @@ from .startup import arm as arm_boat
 from .startup import set_guided as select_guided
 
 __all__ = ["fly_mission", "autopilot_mission"]
-
-_CRITICAL, _WARNING = 2, 4  # MAV_SEVERITY_*
 
 
 async def fly_mission(ctx: FlightContext, mission: Mission, *, arm: bool, set_guided: bool,
@@ -165,10 +164,10 @@ def _watch_clearance(ctx: FlightContext, watch: ClearanceWatch, pos: np.ndarray)
                at=change.position, closest_m=round(watch.closest_m, 2))
     if change.zone == "contact":
         ctx.say(f"usv-guidance: CONTACT, {change.clearance_m:.1f} m from an obstacle",
-                _CRITICAL)
+                mavlink.MAV_SEVERITY_CRITICAL)
     elif change.zone == "under_margin":
         ctx.say(f"usv-guidance: {change.clearance_m:.1f} m from an obstacle, under the "
-                f"{watch.margin_m:g} m margin", _WARNING)
+                f"{watch.margin_m:g} m margin", mavlink.MAV_SEVERITY_WARNING)
 
 
 @dataclass
